@@ -1,0 +1,1 @@
+"""Numpy-only controllers acting on the thrusters (roll PID and, later, the linearised MPC)."""

@@ -1,0 +1,241 @@
+"""``HuskySim``: the only code that reads or writes MjData, always through names.
+
+Ids and index arrays are resolved once at construction; per-step getters are vectorised numpy
+reads. Frames: "world" is MuJoCo's world frame, "body" the trunk frame (x forward, y left, z up).
+Leg-ordered arrays follow ``names.LEGS`` (FR, FL, BR, BL); joint arrays are leg-major with
+HF, HS, knee per leg.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from husky_gym.robot import names
+
+
+def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(model, obj, name)
+    if i < 0:
+        raise KeyError(f"the model has no {obj.name.removeprefix('mjOBJ_').lower()} {name!r}")
+    return i
+
+
+def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad; ZYX convention, extrinsic XYZ) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = quat
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+class HuskySim:
+    """Named access to one Husky model and its data."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+        if model.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
+            raise ValueError("HuskySim reads contact forces of elliptic cones; the model has "
+                             "another friction cone type")
+        self.model = model
+        self.data = mujoco.MjData(model) if data is None else data
+        obj = mujoco.mjtObj
+        self.trunk_id = _id(model, obj.mjOBJ_BODY, names.TRUNK_BODY)
+        root = _id(model, obj.mjOBJ_JOINT, names.ROOT_JOINT)
+        self._root_qpos = int(model.jnt_qposadr[root])
+        self._root_dof = int(model.jnt_dofadr[root])
+        joints = [_id(model, obj.mjOBJ_JOINT, n) for n in names.JOINTS]
+        self._joint_qpos = np.array([model.jnt_qposadr[j] for j in joints])
+        self._joint_dof = np.array([model.jnt_dofadr[j] for j in joints])
+        self._servos = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.SERVOS])
+        self._thrusters = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.THRUSTERS])
+        self._thruster_sites = np.array(
+            [_id(model, obj.mjOBJ_SITE, names.thruster_site(leg)) for leg in names.LEGS])
+        self._foot_sites = np.array(
+            [_id(model, obj.mjOBJ_SITE, names.foot_site(leg)) for leg in names.LEGS])
+        self.imu_site = _id(model, obj.mjOBJ_SITE, names.IMU_SITE)
+        # Which leg each geom is a foot of (-1 for none); cross feet have two geoms per leg.
+        self._foot_of_geom = np.full(model.ngeom, -1, dtype=int)
+        for leg_index, leg in enumerate(names.LEGS):
+            for suffix in ("", "_y"):
+                g = mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.foot_geom(leg) + suffix)
+                if g >= 0:
+                    self._foot_of_geom[g] = leg_index
+        self._robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
+        self.max_thrust_n = model.actuator_ctrlrange[self._thrusters, 1].copy()
+        self.joint_lower = model.jnt_range[joints, 0].copy()
+        self.joint_upper = model.jnt_range[joints, 1].copy()
+        self.total_mass_kg = float(model.body_subtreemass[self.trunk_id])
+        self.keyframe_id = _id(model, obj.mjOBJ_KEY, names.STAND_KEYFRAME)
+
+    # -- time and stepping
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def reset(self) -> None:
+        """Back to the standing keyframe (pose, servo targets, zero thrust)."""
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.keyframe_id)
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n: int = 1) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def forward(self) -> None:
+        mujoco.mj_forward(self.model, self.data)
+
+    def state_is_finite(self) -> bool:
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
+                    and np.isfinite(d.act).all())
+
+    # -- trunk
+    def trunk_position(self) -> np.ndarray:
+        """Trunk frame origin in the world, m."""
+        return self.data.qpos[self._root_qpos:self._root_qpos + 3].copy()
+
+    def trunk_quat(self) -> np.ndarray:
+        """Trunk orientation (w, x, y, z), body to world."""
+        return self.data.qpos[self._root_qpos + 3:self._root_qpos + 7].copy()
+
+    def trunk_rotation(self) -> np.ndarray:
+        """3x3 rotation, body to world."""
+        return self.data.xmat[self.trunk_id].reshape(3, 3).copy()
+
+    def trunk_rpy(self) -> np.ndarray:
+        """Roll, pitch, yaw of the trunk, rad."""
+        return quat_to_rpy(self.trunk_quat())
+
+    def trunk_linvel_world(self) -> np.ndarray:
+        """Velocity of the trunk frame origin in the world frame, m/s."""
+        return self.data.qvel[self._root_dof:self._root_dof + 3].copy()
+
+    def trunk_linvel_body(self) -> np.ndarray:
+        """Velocity of the trunk frame origin expressed in the trunk frame, m/s."""
+        return self.trunk_rotation().T @ self.trunk_linvel_world()
+
+    def trunk_angvel_body(self) -> np.ndarray:
+        """Angular velocity in the trunk frame (what a gyro reads), rad/s."""
+        return self.data.qvel[self._root_dof + 3:self._root_dof + 6].copy()
+
+    def gravity_body(self) -> np.ndarray:
+        """Unit gravity direction in the trunk frame."""
+        return self.trunk_rotation().T @ np.array([0.0, 0.0, -1.0])
+
+    def com_position(self) -> np.ndarray:
+        """The whole robot's centre of mass in the world, m."""
+        return self.data.subtree_com[self.trunk_id].copy()
+
+    def com_velocity(self) -> np.ndarray:
+        """The whole robot's centre-of-mass velocity in the world, m/s."""
+        mujoco.mj_subtreeVel(self.model, self.data)
+        return self.data.subtree_linvel[self.trunk_id].copy()
+
+    def sensor(self, name: str) -> np.ndarray:
+        return self.data.sensor(name).data.copy()
+
+    # -- joints
+    def joint_positions(self) -> np.ndarray:
+        """12 joint angles, rad, leg-major (FR hf hs knee, FL ...)."""
+        return self.data.qpos[self._joint_qpos].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._joint_dof].copy()
+
+    def joint_targets(self) -> np.ndarray:
+        return self.data.ctrl[self._servos].copy()
+
+    def set_joint_targets(self, q: np.ndarray) -> None:
+        """Servo position targets, rad; MuJoCo clamps them to the joint ranges."""
+        self.data.ctrl[self._servos] = q
+
+    def set_joint_state(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        self.data.qpos[self._joint_qpos] = q
+        self.data.qvel[self._joint_dof] = 0.0 if qd is None else qd
+
+    def servo_torques(self) -> np.ndarray:
+        return self.data.actuator_force[self._servos].copy()
+
+    # -- thrusters
+    def set_thrust(self, thrust_n: np.ndarray) -> None:
+        """Commanded thrust per EDF (N, leg order), clipped to [0, max]; the lag acts on it."""
+        self.data.ctrl[self._thrusters] = np.clip(thrust_n, 0.0, self.max_thrust_n)
+
+    def thrust_command(self) -> np.ndarray:
+        return self.data.ctrl[self._thrusters].copy()
+
+    def thrust(self) -> np.ndarray:
+        """Thrust each EDF produces now (after the lag), N."""
+        return self.data.actuator_force[self._thrusters].copy()
+
+    def set_thrust_state(self, thrust_n: np.ndarray) -> None:
+        """Set the lagged thrust itself (as if spooled up), N."""
+        adr = self.model.actuator_actadr[self._thrusters]
+        self.data.act[adr] = thrust_n
+
+    def thruster_positions_world(self) -> np.ndarray:
+        return self.data.site_xpos[self._thruster_sites].copy()
+
+    def thruster_axes_world(self) -> np.ndarray:
+        """(4, 3) unit thrust directions in the world frame."""
+        return self.data.site_xmat[self._thruster_sites].reshape(-1, 3, 3)[:, :, 2].copy()
+
+    # -- feet and contacts
+    def foot_positions_world(self) -> np.ndarray:
+        """(4, 3) foot centre points, m."""
+        return self.data.site_xpos[self._foot_sites].copy()
+
+    def foot_velocities_world(self) -> np.ndarray:
+        """(4, 3) foot centre velocities in the world frame, m/s."""
+        out = np.empty((4, 3))
+        vel = np.empty(6)
+        for i, site in enumerate(self._foot_sites):
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, site,
+                                     vel, 0)
+            out[i] = vel[3:]
+        return out
+
+    def foot_contact_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per foot (4,): total normal force and magnitude of total tangential force, N.
+
+        Only contacts between a foot and the scene (ground, beam) count.
+        """
+        normal, tangential = np.zeros(4), np.zeros((4, 3))
+        d = self.data
+        ncon = d.ncon
+        if ncon:
+            geoms = d.contact.geom[:ncon]
+            foot = np.maximum(self._foot_of_geom[geoms[:, 0]], self._foot_of_geom[geoms[:, 1]])
+            scene = ~self._robot_geom[geoms].all(axis=1)
+            keep = np.flatnonzero((foot >= 0) & scene & (d.contact.efc_address[:ncon] >= 0))
+            if keep.size:
+                adr = d.contact.efc_address[keep]
+                # Elliptic cones: the contact's first efc rows are its force in the contact
+                # frame (normal, tangent 1, tangent 2).
+                f = d.efc_force[adr[:, None] + np.arange(3)]
+                frame = d.contact.frame[keep].reshape(-1, 3, 3)
+                t_world = f[:, 1:2] * frame[:, 1] + f[:, 2:3] * frame[:, 2]
+                np.add.at(normal, foot[keep], f[:, 0])
+                np.add.at(tangential, foot[keep], t_world)
+        return normal, np.linalg.norm(tangential, axis=1)
+
+    def self_contact_count(self) -> int:
+        """Contacts between two parts of the robot (leg-leg, leg-trunk)."""
+        ncon = self.data.ncon
+        if not ncon:
+            return 0
+        return int(self._robot_geom[self.data.contact.geom[:ncon]].all(axis=1).sum())
+
+    # -- disturbances
+    def apply_trunk_force(self, force_world: np.ndarray) -> None:
+        """External force at the trunk's centre of mass (N, world frame) until changed."""
+        self.data.xfrc_applied[self.trunk_id, :3] = force_world
+
+    def clear_external_forces(self) -> None:
+        self.data.xfrc_applied[:] = 0.0
