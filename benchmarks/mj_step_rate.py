@@ -1,0 +1,56 @@
+"""Raw mj_step rate of the Husky model on each scene against Gymnasium's Ant-v5 model.
+
+    python benchmarks/mj_step_rate.py [--steps 20000] [--repeats 7]
+
+Prints the median steps/s over repeats and the ratio to Ant, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import mujoco
+
+from husky_gym.robot.model import build_model
+
+
+def ant_model() -> mujoco.MjModel:
+    import gymnasium.envs.mujoco as gym_mujoco
+
+    return mujoco.MjModel.from_xml_path(str(Path(gym_mujoco.__file__).parent / "assets/ant.xml"))
+
+
+def steps_per_second(model: mujoco.MjModel, steps: int, repeats: int) -> float:
+    data = mujoco.MjData(model)
+    rates = []
+    for _ in range(repeats):
+        if model.nkey:
+            mujoco.mj_resetDataKeyframe(model, data, 0)
+        else:
+            mujoco.mj_resetData(model, data)
+        start = time.perf_counter()
+        mujoco.mj_step(model, data, nstep=steps)
+        rates.append(steps / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+    models = {"husky flat": build_model(scene="flat"), "husky beam": build_model(scene="beam"),
+              "Ant-v5": ant_model()}
+    rates = {name: steps_per_second(m, args.steps, args.repeats) for name, m in models.items()}
+    ant = rates["Ant-v5"]
+    print(f"{'model':<12} {'timestep s':>10} {'steps/s':>10} {'vs Ant':>7} {'sim s per wall s':>17}")
+    for name, rate in rates.items():
+        dt = models[name].opt.timestep
+        print(f"{name:<12} {dt:>10.4f} {rate:>10.0f} {rate / ant:>7.2f} {rate * dt:>17.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,85 @@
+"""HuskySim: named reads and writes of MjData."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from husky_gym.robot import names
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import RobotParams
+from husky_gym.sim import HuskySim, quat_to_rpy
+
+
+@pytest.fixture()
+def sim() -> HuskySim:
+    s = HuskySim(build_model(RobotParams(), "flat"))
+    s.reset()
+    return s
+
+
+@pytest.mark.parametrize("rpy", [(0.3, -0.2, 1.0), (-1.2, 0.4, -2.5), (0.0, 0.0, 0.0)])
+def test_quat_to_rpy_inverts_zyx_euler_angles(rpy) -> None:
+    roll, pitch, yaw = rpy
+    x, y, z, w = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat()
+    np.testing.assert_allclose(quat_to_rpy(np.array([w, x, y, z])), rpy, atol=1e-12)
+
+
+def test_joint_arrays_follow_the_name_order(sim: HuskySim) -> None:
+    q = np.arange(12) * 0.01
+    sim.set_joint_state(q)
+    for i, joint in enumerate(names.JOINTS):
+        assert sim.data.joint(joint).qpos[0] == pytest.approx(q[i])
+    np.testing.assert_allclose(sim.joint_positions(), q)
+    sim.set_joint_targets(q)
+    for i, servo in enumerate(names.SERVOS):
+        assert sim.data.actuator(servo).ctrl[0] == pytest.approx(q[i])
+
+
+def test_thrust_commands_are_clipped_to_one_direction(sim: HuskySim) -> None:
+    sim.set_thrust(np.array([-5.0, 5.0, 50.0, 0.0]))
+    np.testing.assert_allclose(sim.thrust_command(), [0.0, 5.0, 20.0, 0.0])
+    for i, name in enumerate(names.THRUSTERS):
+        assert sim.data.actuator(name).ctrl[0] == sim.thrust_command()[i]
+
+
+def test_roll_of_a_tilted_trunk(sim: HuskySim) -> None:
+    angle = 0.1
+    sim.data.qpos[3:7] = [math.cos(angle / 2), math.sin(angle / 2), 0, 0]
+    sim.forward()
+    assert sim.trunk_rpy()[0] == pytest.approx(angle)
+    np.testing.assert_allclose(sim.gravity_body(), [0, -math.sin(angle), -math.cos(angle)],
+                               atol=1e-12)
+    np.testing.assert_allclose(sim.sensor(names.SENSOR_ORIENTATION), sim.trunk_quat())
+
+
+def test_foot_forces_and_slip_while_standing(sim: HuskySim) -> None:
+    sim.step(500)
+    normal, tangential = sim.foot_contact_forces()
+    assert np.all(normal > 5.0)
+    assert np.all(tangential < RobotParams().contact.friction * normal)
+    assert np.linalg.norm(sim.foot_velocities_world(), axis=1).max() < 0.01
+    sim.data.qpos[2] += 0.2  # lifted: no contact, no force
+    sim.forward()
+    normal, tangential = sim.foot_contact_forces()
+    assert normal.sum() == 0.0 and tangential.sum() == 0.0
+
+
+def test_non_finite_state_is_detected(sim: HuskySim) -> None:
+    assert sim.state_is_finite()
+    sim.data.qvel[0] = np.nan
+    assert not sim.state_is_finite()
+    sim.reset()
+    assert sim.state_is_finite()
+
+
+def test_unknown_names_fail_clearly() -> None:
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><option cone='elliptic'/><worldbody><body><freejoint/>"
+        "<geom size='0.1'/></body></worldbody></mujoco>")
+    with pytest.raises(KeyError, match="trunk"):
+        HuskySim(model)
