@@ -18,15 +18,18 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# The main job for now: the thesis' open-loop gait with the roll PID, flat ground and beam.
 demo: $(STAMP)
-	$(PY) -m husky_gym.robot.demo --out results
+	mkdir -p results
+	$(PY) -m husky_gym.locomotion.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
+	$(PY) -m husky_gym.locomotion.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 
 test: $(STAMP)
-	$(PY) -m ruff check husky_gym tests
+	$(PY) -m ruff check husky_gym tests benchmarks
 	$(PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 lint: $(STAMP)
-	$(PY) -m ruff check husky_gym tests
+	$(PY) -m ruff check husky_gym tests benchmarks
 
 clean:
 	rm -rf $(VENV) results *.egg-info

@@ -46,7 +46,8 @@ def main() -> None:
               "Ant-v5": ant_model()}
     rates = {name: steps_per_second(m, args.steps, args.repeats) for name, m in models.items()}
     ant = rates["Ant-v5"]
-    print(f"{'model':<12} {'timestep s':>10} {'steps/s':>10} {'vs Ant':>7} {'sim s per wall s':>17}")
+    header = ("model", "timestep s", "steps/s", "vs Ant", "sim s per wall s")
+    print(f"{header[0]:<12} {header[1]:>10} {header[2]:>10} {header[3]:>7} {header[4]:>17}")
     for name, rate in rates.items():
         dt = models[name].opt.timestep
         print(f"{name:<12} {dt:>10.4f} {rate:>10.0f} {rate / ant:>7.2f} {rate * dt:>17.1f}")

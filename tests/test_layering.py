@@ -25,7 +25,7 @@ ALLOWED = {
 
 
 # Command-line entry points compose the layers below them on purpose (they run MuJoCo).
-ENTRY_POINTS = {"robot/demo.py", "locomotion/walk.py"}
+ENTRY_POINTS = {"locomotion/walk.py"}
 
 
 def _imports(path: Path) -> set[str]:

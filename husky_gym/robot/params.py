@@ -153,7 +153,7 @@ class FootParams:
     """Point feet (a sphere) or the experiment's cross-shaped 3D-printed feet [thesis 6.2]."""
 
     kind: str = "point"  # one of FOOT_KINDS
-    radius_m: float = 0.02  # assumed point-foot sphere radius
+    radius_m: float = 0.015  # assumed; small enough for two feet 4 cm apart on one line
     cross_half_length_m: float = 0.04  # assumed half length of each bar of the cross
     cross_half_thickness_m: float = 0.008  # assumed half width/height of each bar
 
