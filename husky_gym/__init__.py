@@ -9,3 +9,7 @@ if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+from husky_gym.envs import register_envs  # noqa: E402  (after MUJOCO_GL is settled)
+
+register_envs()

@@ -40,32 +40,50 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 class PathPlacement:
-    """Lands every swinging foot on the path's centre line, whatever the trunk's drift.
+    """Steers the swing feet so the gait stays on the path's centre line.
 
     An open-loop gait on a beam has nothing that holds it over the beam: a small lateral velocity
-    or heading error carries the robot off. For ``on_centre_line`` gaits the swing therefore
-    aims at the path's centre line measured in the world (given as the trunk's lateral offset
-    from the line [m] and heading relative to it [rad]); stance feet keep the lateral offset they
-    landed with, so nothing slides on the ground. The output is a (4,) y offset in hip frames
-    [m] added to the gait's targets.
+    or heading error carries the robot off (the open-loop narrow trot drifts 6 mm/s sideways and
+    leaves the beam after 7 s). Each swing therefore aims at a lateral offset (hip frames, m)
+    made of two parts, measured against the path: the trunk's lateral offset from the centre
+    line and its heading along it. Stance feet keep the offset they landed with, so nothing
+    slides on the ground.
+
+    - Lateral: ``-gain`` x offset. A full correction every step overshoots (the trunk keeps
+      moving while the foot swings); a fraction pulls the gait back over a few steps.
+    - Heading: ``+heading_gain`` x landing x x tan(heading): the front feet land towards the
+      side the trunk points to and the hind feet to the other side. The sign was set by
+      experiment: from a 3 deg heading error this turns the trunk back to 0 in 2.5 s, while
+      landing the feet geometrically on the line (the opposite sign) turned it further until it
+      fell after 2.9 s. The heading used is averaged over about one gait period, because the
+      trot rocks the trunk in yaw every half cycle and placing feet against the rocking pumps it.
     """
 
-    def __init__(self, table: GaitTable, hip_offsets_m: np.ndarray, gain: float = 0.2) -> None:
-        if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
-            raise ValueError(f"gain must be in [0, 1], got {gain!r}")
+    def __init__(self, table: GaitTable, hip_offsets_m: np.ndarray, control_dt: float,
+                 gain: float = 0.2, heading_gain: float = 1.0) -> None:
+        for name, value in (("gain", gain), ("heading_gain", heading_gain)):  # dimensionless
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
         self.table = table
         self.gain = gain
+        self.heading_gain = heading_gain
+        self._smoothing = min(1.0, control_dt / table.period_s)
         self.hip_x = np.asarray(hip_offsets_m)[:, 0]
         self.landing_x = self.hip_x + table.step_length_m * table.duty / 2.0
         self.reset()
 
     def reset(self) -> None:
+        self._heading: float | None = None
         self.offset = np.zeros(4)
         self._lift_offset = np.zeros(4)
         self._was_stance = np.ones(4, dtype=bool)
 
     def update(self, timing: GaitTiming, lateral_offset_m: float,
                heading_rad: float) -> np.ndarray:
+        if self._heading is None:
+            self._heading = heading_rad
+        self._heading += (heading_rad - self._heading) * self._smoothing
+        heading_rad = self._heading
         stance = np.asarray(timing.stance)
         lifted = self._was_stance & ~stance
         self._lift_offset[lifted] = self.offset[lifted]
@@ -77,10 +95,8 @@ class PathPlacement:
         else:
             since_lift = (timing.phase - np.asarray(self.table.phase)) % 1.0
             progress = np.clip(since_lift / (1.0 - self.table.duty), 0.0, 1.0)
-        # Where the line is, in each hip frame, at the foot's landing point.
-        # A full correction every step overshoots (the trunk keeps moving while the foot swings);
-        # a fraction of it pulls the gait back onto the line over a few steps.
-        target = -self.gain * (lateral_offset_m + self.landing_x * math.tan(heading_rad))
+        target = (-self.gain * lateral_offset_m
+                  + self.heading_gain * self.landing_x * math.tan(heading_rad))
         swing = ~stance
         blend = _smoothstep(progress[swing])
         self.offset[swing] = self._lift_offset[swing] + (target[swing]
@@ -99,7 +115,7 @@ class LegPipeline:
         self.scheduler = GaitScheduler(table, neutral_stance(robot), cycles_for(table, seconds))
         self.limiter = RateLimiter(control_dt, robot.servo.max_speed_rad_s,
                                    self.kinematics.joint_lower, self.kinematics.joint_upper)
-        self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()))
+        self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()), control_dt)
                           if table.on_centre_line else None)
         self.reset()
 

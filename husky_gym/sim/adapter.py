@@ -64,11 +64,22 @@ class HuskySim:
                 if g >= 0:
                     self._foot_of_geom[g] = leg_index
         self._robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
+        body_ids = {self.trunk_id, _id(model, obj.mjOBJ_BODY, names.PROPULSION_BODY)}
+        self._trunk_geom = np.isin(model.geom_bodyid, list(body_ids))
         self.max_thrust_n = model.actuator_ctrlrange[self._thrusters, 1].copy()
         self.joint_lower = model.jnt_range[joints, 0].copy()
         self.joint_upper = model.jnt_range[joints, 1].copy()
         self.total_mass_kg = float(model.body_subtreemass[self.trunk_id])
         self.keyframe_id = _id(model, obj.mjOBJ_KEY, names.STAND_KEYFRAME)
+        # Nominal values that domain randomisation scales from.
+        self._nominal = {
+            "geom_friction": model.geom_friction[:, 0].copy(),
+            "trunk_mass": float(model.body_mass[self.trunk_id]),
+            "trunk_inertia": model.body_inertia[self.trunk_id].copy(),
+            "thrust_gain": model.actuator_gainprm[self._thrusters, 0].copy(),
+            "servo_kp": model.actuator_gainprm[self._servos, 0].copy(),
+            "servo_bias": model.actuator_biasprm[self._servos, :3].copy(),
+        }
 
     # -- time and stepping
     @property
@@ -89,6 +100,14 @@ class HuskySim:
 
     def forward(self) -> None:
         mujoco.mj_forward(self.model, self.data)
+
+    def diverged(self) -> bool:
+        """True when the state is not finite or MuJoCo flagged an unstable step (it then resets
+        the data itself, which would otherwise hide the blow-up)."""
+        w = mujoco.mjtWarning
+        bad = sum(self.data.warning[k].number
+                  for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC))
+        return bad > 0 or not self.state_is_finite()
 
     def state_is_finite(self) -> bool:
         d = self.data
@@ -225,12 +244,54 @@ class HuskySim:
                 np.add.at(tangential, foot[keep], t_world)
         return normal, np.linalg.norm(tangential, axis=1)
 
+    def trunk_touches_scene(self) -> bool:
+        """True when the trunk or propulsion unit touches the ground or the beam (a fall)."""
+        ncon = self.data.ncon
+        if not ncon:
+            return False
+        geoms = self.data.contact.geom[:ncon]
+        trunk = self._trunk_geom[geoms].any(axis=1)
+        scene = ~self._robot_geom[geoms].all(axis=1)
+        return bool((trunk & scene).any())
+
     def self_contact_count(self) -> int:
         """Contacts between two parts of the robot (leg-leg, leg-trunk)."""
         ncon = self.data.ncon
         if not ncon:
             return 0
         return int(self._robot_geom[self.data.contact.geom[:ncon]].all(axis=1).sum())
+
+    # -- model parameters (domain randomisation)
+    def set_friction_scale(self, scale: float) -> None:
+        """Sliding friction of every geom = nominal x scale (MuJoCo takes the pair's maximum)."""
+        self.model.geom_friction[:, 0] = self._nominal["geom_friction"] * scale
+
+    def set_trunk_mass_scale(self, scale: float) -> None:
+        """Trunk mass and inertia = nominal x scale."""
+        self.model.body_mass[self.trunk_id] = self._nominal["trunk_mass"] * scale
+        self.model.body_inertia[self.trunk_id] = self._nominal["trunk_inertia"] * scale
+        mujoco.mj_setConst(self.model, self.data)
+        self.total_mass_kg = float(self.model.body_subtreemass[self.trunk_id])
+
+    def set_thrust_gain(self, gain: float) -> None:
+        """Produced thrust = gain x commanded thrust (an EDF weaker or stronger than rated)."""
+        self.model.actuator_gainprm[self._thrusters, 0] = self._nominal["thrust_gain"] * gain
+
+    def set_servo_gain_scale(self, scale: float) -> None:
+        """Servo stiffness and damping = nominal x scale."""
+        self.model.actuator_gainprm[self._servos, 0] = self._nominal["servo_kp"] * scale
+        self.model.actuator_biasprm[self._servos, :3] = self._nominal["servo_bias"] * scale
+
+    def set_thrust_time_constant(self, tau_s: float) -> None:
+        """First-order lag of every EDF, s; 0 removes the lag (thrust follows in one step)."""
+        self.model.actuator_dynprm[self._thrusters, 0] = max(tau_s, 1e-9)
+
+    def friction_coefficient(self) -> float:
+        """Sliding friction of the feet against the scene (MuJoCo uses the pair's maximum)."""
+        feet = self._foot_of_geom >= 0
+        scene = ~self._robot_geom
+        return float(max(self.model.geom_friction[feet, 0].max(),
+                         self.model.geom_friction[scene, 0].max()))
 
     # -- disturbances
     def apply_trunk_force(self, force_world: np.ndarray) -> None:

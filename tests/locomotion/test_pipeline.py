@@ -91,4 +91,4 @@ def test_path_placement_lands_swing_feet_on_the_line_and_holds_stance_feet() -> 
 def test_walking_gaits_have_no_placement_and_placement_gain_is_used() -> None:
     assert LegPipeline(gait("trot"), ROBOT, DT, 1.0).placement is None
     with pytest.raises(ValueError, match="gain"):
-        PathPlacement(gait("narrow_trot"), np.array(ROBOT.hip_positions_m()), gain=-1.0)
+        PathPlacement(gait("narrow_trot"), np.array(ROBOT.hip_positions_m()), DT, gain=-1.0)

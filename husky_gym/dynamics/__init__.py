@@ -1,0 +1,1 @@
+"""numpy-only: reduced-order dynamics, thruster allocation, friction-cone metrics."""

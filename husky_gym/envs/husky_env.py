@@ -1,0 +1,334 @@
+"""``HuskyEnv``: the Husky Carbon walking a Bezier trot, with thrust and foot corrections to learn.
+
+The environment composes the layers below it: the robot model (``robot``), the one MjData
+adapter (``sim``), the leg pipeline (``locomotion``), the roll PID (``control``), and thruster
+allocation and friction-cone metrics (``dynamics``). It never indexes MjData itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
+from husky_gym.dynamics.allocation import ThrusterAllocation
+from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
+from husky_gym.envs.config import EnvConfig
+from husky_gym.envs.observation import ObservationLayout, observation_groups
+from husky_gym.locomotion.gaits import gait
+from husky_gym.locomotion.pipeline import LegPipeline
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import RobotParams, SceneParams, ThrusterParams
+from husky_gym.sim import HuskySim
+
+_GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; TimeLimit truncates
+_BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
+FAILURES = ("physics_diverged", "trunk_low", "trunk_contact", "roll_limit", "left_beam")
+REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate")
+
+
+class HuskyEnv(gym.Env):
+    """Husky Carbon on flat ground or a narrow beam; see the README for the full tables.
+
+    ## Action space
+    ``Box(-1, 1, (k,))``, scaled inside. ``action_mode="wrench"`` (k = 3): the thruster wrench
+    (vertical force Fz, roll torque Mx, pitch torque My in the trunk frame), added to the base
+    wrench and scaled by ``wrench_scale``, then mapped to the four EDFs by bounded allocation
+    (each EDF in [0, 20] N). ``"residual"`` (k = 12): foot offsets in the hip frames (x, y, z
+    per leg, FR FL BR BL) scaled by ``residual_scale`` metres and added to the Bezier gait
+    targets before IK. ``"wrench+residual"`` (default, k = 15): both, wrench first.
+
+    A zero action is the open-loop gait with the base thrust: with ``base_thrust="none"`` every
+    EDF idles at ``bias_thrust`` (5 N by default), with ``"pid"`` the roll PID's thrust.
+
+    ## Observation space
+    ``Box`` with finite bounds per group (readings beyond them are clipped), float64, groups
+    in ``observation_structure`` (units in ``observation_units``): gravity in the trunk frame,
+    roll and pitch, angular and linear velocity (trunk frame), 12 joint positions and velocities, sin/cos of the gait phase, foot
+    contact flags, produced thrust, the previous action, and on the beam the lateral offset and
+    heading relative to the path.
+
+    ## Rewards
+    reward = forward + alive + roll + cone + thrust + action_rate, each term in
+    ``info["reward_<term>"]``: ``forward_reward_weight`` x forward velocity (m/s),
+    ``healthy_reward`` per step, ``-roll_cost_weight`` x roll^2 (rad^2), ``-cone_cost_weight`` x
+    sum over feet of the friction-cone cost (utilisation above 0.8 of mu, and slip),
+    ``-thrust_cost_weight`` x sum (thrust / max)^2, ``-action_rate_cost_weight`` x
+    ||a - a_prev||^2. ``info["cost"]`` is the number of feet violating the cone this step.
+
+    ## Episode end
+    Terminated with ``info["failure"]`` in ``FAILURES``: the state diverged, the trunk fell
+    below ``min_trunk_clearance``, trunk or propulsion unit touched the scene, |roll| passed
+    ``max_roll``, or a foot dropped off the beam. Truncation at 10 s is the registered TimeLimit.
+
+    ## Version history
+    - v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.config = cfg = EnvConfig.from_kwargs(**kwargs)
+        self.robot = RobotParams()
+        self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
+        self.sim = HuskySim(build_model(self.robot, self.scene))
+        self.sim.set_thrust_time_constant(cfg.thrust_lag)
+        self.dt = self.sim.timestep * cfg.frame_skip
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.table = gait(cfg.gait_name)
+        self.pipeline = LegPipeline(self.table, self.robot, self.dt, _GAIT_SCHEDULE_S)
+        thruster: ThrusterParams = self.robot.thruster
+        self.allocation = ThrusterAllocation.from_params(thruster)
+        self.max_thrust = thruster.max_thrust_n
+        self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
+        self.cone_params = ConeMetricParams()
+        self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))
+        self._wrench_scale = np.asarray(cfg.wrench_scale, dtype=float)
+        self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
+        self.on_path = cfg.scene == "beam"
+        self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path))
+        self.observation_structure = dict(self.layout.structure)
+        self.observation_units = dict(self.layout.units)
+        self.action_space = spaces.Box(-1.0, 1.0, (cfg.action_size,), dtype=np.float32)
+        self.observation_space = spaces.Box(self.layout.low, self.layout.high,
+                                            dtype=np.float64)
+        self.render_mode = cfg.render_mode
+        self._renderer = None
+        self._mu = self.sim.friction_coefficient()
+        self._reset_state()
+
+    # -- episode bookkeeping ----------------------------------------------------------------
+    def _reset_state(self) -> None:
+        n = self.config.action_size
+        self._previous_action = np.zeros(n)
+        self._pending = deque([np.zeros(n)] * self.config.action_latency)
+        self._push_force = 0.0
+        self._push_ends = 0.0
+        self._next_push = math.inf
+        self._last_obs: np.ndarray | None = None
+
+    def _randomise(self) -> None:
+        cfg, rng = self.config, self.np_random
+        self.sim.set_friction_scale(rng.uniform(*cfg.friction_range))
+        self.sim.set_trunk_mass_scale(rng.uniform(*cfg.trunk_mass_range))
+        self.sim.set_thrust_gain(rng.uniform(*cfg.thrust_gain_range))
+        self.sim.set_servo_gain_scale(rng.uniform(*cfg.servo_gain_range))
+        self._mu = self.sim.friction_coefficient()
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._randomise()
+        self.sim.reset()
+        noise = self.config.reset_noise_scale
+        q = self.sim.joint_positions() + self.np_random.uniform(-noise, noise, 12)
+        qd = self.np_random.uniform(-noise, noise, 12)
+        self.sim.set_joint_state(q, qd)
+        self.sim.set_joint_targets(self.pipeline.reset())
+        self.pid.reset()
+        self._reset_state()
+        if self.config.push_magnitude[1] > 0:
+            self._next_push = self.np_random.uniform(*self.config.push_interval)
+        self.sim.set_thrust(self._base_thrust())
+        self.sim.forward()
+        self._x_before = self.sim.trunk_position()[0]
+        obs, measured = self._observe()
+        info = self._info(measured, np.zeros(4))
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    # -- actions ------------------------------------------------------------------------------
+    def _check_action(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError("action must be finite; got NaN or inf at index "
+                             f"{np.flatnonzero(~np.isfinite(a)).tolist()} (the env is unchanged)")
+        return np.clip(a, -1.0, 1.0)
+
+    def _roll_error(self) -> float:
+        feet = self.sim.foot_positions_world()
+        stance = self.pipeline.stance
+        support = feet[stance].mean(axis=0) if stance.any() else feet.mean(axis=0)
+        return inverted_pendulum_roll(self.sim.com_position(), support)
+
+    def _base_thrust(self) -> np.ndarray:
+        if self.config.base_thrust == "pid":
+            return self.pid(self._roll_error(), self.sim.trunk_angvel_body()[0])
+        return np.full(4, self.config.bias_thrust)
+
+    def _thrust_command(self, wrench_action: np.ndarray | None) -> np.ndarray:
+        base = self._base_thrust()
+        if wrench_action is None:
+            return base
+        wrench = self.allocation.wrench(base) + wrench_action * self._wrench_scale
+        return self.allocation.allocate(wrench)
+
+    def _path_pose(self) -> tuple[float, float]:
+        """Lateral offset from the beam's centre line (world y = 0) and heading along it."""
+        return float(self.sim.trunk_position()[1]), float(self.sim.trunk_rpy()[2])
+
+    def _apply_disturbances(self) -> None:
+        cfg, t = self.config, self.sim.time
+        if t >= self._next_push:
+            magnitude = self.np_random.uniform(*cfg.push_magnitude)
+            self._push_force = magnitude * self.np_random.choice([-1.0, 1.0])
+            self._push_ends = t + self.np_random.uniform(*cfg.push_duration)
+            self._next_push = self._push_ends + self.np_random.uniform(*cfg.push_interval)
+        lateral = self._push_force if t < self._push_ends else 0.0
+        rope = 0.0
+        if cfg.rope_fraction > 0:
+            z0 = self.scene.support_height_m + self.robot.stance_height_m
+            weight = self.sim.total_mass_kg * 9.81
+            rope = max(0.0, cfg.rope_fraction * weight
+                       + cfg.rope_stiffness * (z0 - self.sim.trunk_position()[2]))
+        self.sim.apply_trunk_force(np.array([0.0, lateral, rope]))
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = self._check_action(action)
+        self._pending.append(a)
+        applied = self._pending.popleft()
+        cfg = self.config
+        wrench_action = applied[:3] if cfg.uses_wrench else None
+        residual = None
+        if cfg.uses_residual:
+            residual = (applied[-12:] * self._residual_scale).reshape(4, 3)
+        thrust = self._thrust_command(wrench_action)
+        self.sim.set_thrust(thrust)
+        offset, heading = self._path_pose() if self.on_path else (0.0, 0.0)
+        self.sim.set_joint_targets(self.pipeline.step(residual, offset, heading))
+        self._apply_disturbances()
+        self.sim.step(cfg.frame_skip)
+
+        if self.sim.diverged():
+            return self._diverged(a)
+        obs, measured = self._observe()
+        x_after = self.sim.trunk_position()[0]
+        x_velocity = (x_after - self._x_before) / self.dt
+        self._x_before = x_after
+        metrics = measured["cone"]
+        terms = {
+            "forward": cfg.forward_reward_weight * x_velocity,
+            "alive": cfg.healthy_reward,
+            "roll": -cfg.roll_cost_weight * measured["rpy"][0] ** 2,
+            "cone": -cfg.cone_cost_weight * float(metrics.cost.sum()),
+            "thrust": -cfg.thrust_cost_weight * float(
+                np.sum((self.sim.thrust() / self.max_thrust) ** 2)),
+            "action_rate": -cfg.action_rate_cost_weight * float(
+                np.sum((a - self._previous_action) ** 2)),
+        }
+        reward = 0.0
+        for name in REWARD_TERMS:
+            reward += terms[name]
+        self._previous_action = a
+        failure = self._failure(measured)
+        info = self._info(measured, thrust, terms, x_velocity)
+        if failure is not None:
+            info["failure"] = failure
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), failure is not None, False, info
+
+    def _diverged(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """End the episode cleanly: last finite observation, zero reward, reason in info."""
+        self._previous_action = action
+        obs = self._last_obs if self._last_obs is not None else np.zeros(self.layout.size)
+        info = {f"reward_{name}": 0.0 for name in REWARD_TERMS}
+        info.update(failure="physics_diverged", cost=0.0)
+        return obs.copy(), 0.0, True, False, info
+
+    # -- measurement ---------------------------------------------------------------------------
+    def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+        sim = self.sim
+        normal, tangential = sim.foot_contact_forces()
+        metrics = cone_metrics(normal, tangential, sim.foot_velocities_world(),
+                               self._mu, self.cone_params)
+        rpy = sim.trunk_rpy()
+        phase = 2.0 * math.pi * self.pipeline.phase
+        parts = {
+            "gravity": sim.gravity_body(),
+            "roll_pitch": rpy[:2],
+            "angular_velocity": sim.trunk_angvel_body(),
+            "linear_velocity": sim.trunk_linvel_body(),
+            "joint_positions": sim.joint_positions(),
+            "joint_velocities": sim.joint_velocities(),
+            "gait_phase": (math.sin(phase), math.cos(phase)),
+            "foot_contacts": metrics.in_contact.astype(np.float64),
+            "thrust": sim.thrust() / self.max_thrust,
+            "previous_action": self._previous_action,
+        }
+        if self.on_path:
+            parts["path"] = self._path_pose()
+        obs = self.layout.assemble(parts)
+        if self.config.observation_noise_scale > 0:
+            obs = obs + self.np_random.normal(0.0, 1.0, obs.shape) * (
+                self.layout.noise_std * self.config.observation_noise_scale)
+        obs = self.layout.clip(obs)
+        self._last_obs = obs
+        return obs.copy(), {"rpy": rpy, "cone": metrics, "normal": normal}
+
+    def _failure(self, measured: dict[str, Any]) -> str | None:
+        support = self.scene.support_height_m
+        if self.sim.trunk_position()[2] < support + self.config.min_trunk_clearance:
+            return "trunk_low"
+        if self.sim.trunk_touches_scene():
+            return "trunk_contact"
+        if abs(measured["rpy"][0]) > self.config.max_roll:
+            return "roll_limit"
+        if self.on_path and self.sim.foot_positions_world()[:, 2].min() < support - _BEAM_DROP_M:
+            return "left_beam"
+        return None
+
+    def _info(self, measured: dict[str, Any], thrust_command: np.ndarray,
+              terms: dict[str, float] | None = None, x_velocity: float = 0.0) -> dict[str, Any]:
+        metrics = measured["cone"]
+        position = self.sim.trunk_position()
+        info: dict[str, Any] = {
+            f"reward_{name}": (0.0 if terms is None else terms[name]) for name in REWARD_TERMS}
+        info.update(
+            cost=float(metrics.violation.sum()),
+            x_position=float(position[0]),
+            y_position=float(position[1]),
+            x_velocity=float(x_velocity),
+            roll=float(measured["rpy"][0]),
+            roll_error=self._roll_error(),
+            cone_utilisation=metrics.utilisation.copy(),
+            foot_slip=metrics.slip_speed.copy(),
+            foot_normal_force=measured["normal"].copy(),
+            thrust=self.sim.thrust(),
+            thrust_command=np.asarray(thrust_command, dtype=np.float64).copy(),
+            gait_phase=self.pipeline.phase,
+            stance=self.pipeline.stance.copy(),
+        )
+        return info
+
+    # -- rendering -------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.sim.model, self.sim.data,
+                                            width=self.config.width, height=self.config.height,
+                                            camera_name=self.config.camera_name)
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- pickling: the renderer holds an OpenGL context and is rebuilt on demand ------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

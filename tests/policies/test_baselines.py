@@ -1,0 +1,71 @@
+"""Baselines behind the one policy interface."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import husky_gym  # noqa: F401
+from husky_gym import policies
+
+
+def run_episode(env: gym.Env, policy, seed: int) -> tuple[int, dict]:
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed)
+    steps = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        steps += 1
+        if terminated or truncated:
+            return steps, info
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pid_survives_the_narrow_path(seed: int) -> None:
+    env = gym.make("HuskyNarrowPath-v0")
+    steps, info = run_episode(env, policies.make("pid", env), seed)
+    assert steps == 1000 and "failure" not in info
+
+
+def test_open_loop_falls_off_the_narrow_path() -> None:
+    env = gym.make("HuskyNarrowPath-v0")
+    steps, info = run_episode(env, policies.make("open-loop", env), seed=0)
+    assert steps < 1000 and info["failure"] in ("roll_limit", "trunk_low", "left_beam",
+                                                "trunk_contact")
+
+
+def test_pid_policy_equals_the_env_s_own_pid_base() -> None:
+    a = gym.make("HuskyNarrowPath-v0", action_mode="wrench", reset_noise_scale=0.0)
+    b = gym.make("HuskyNarrowPath-v0", action_mode="wrench", reset_noise_scale=0.0,
+                 base_thrust="pid")
+    pid = policies.make("pid", a)
+    obs_a, info_a = a.reset(seed=0)
+    b.reset(seed=0)
+    pid.reset(0)
+    for _ in range(50):
+        obs_a, _, _, _, info_a = a.step(pid.act(obs_a, info_a))
+        _, _, _, _, info_b = b.step(np.zeros(3, dtype=np.float32))
+        np.testing.assert_allclose(info_a["thrust_command"], info_b["thrust_command"],
+                                   atol=1e-6)
+
+
+def test_policies_act_inside_the_action_space() -> None:
+    env = gym.make("HuskyNarrowPathPush-v0")
+    for name in policies.BASELINES:
+        policy = policies.make(name, env)
+        obs, info = env.reset(seed=0)
+        for _ in range(20):
+            action = policy.act(obs, info)
+            assert env.action_space.contains(action)
+            obs, _, _, _, info = env.step(action)
+
+
+def test_unknown_policy_and_unfit_env_fail_clearly() -> None:
+    env = gym.make("HuskyWalk-v0")
+    with pytest.raises(ValueError, match="unknown policy"):
+        policies.make("rocket", env)
+    with pytest.raises(ValueError, match="action_mode"):
+        policies.make("pid", gym.make("HuskyWalk-v0", action_mode="residual"))
+    with pytest.raises(ValueError, match="base_thrust"):
+        policies.make("pid", gym.make("HuskyWalk-v0", base_thrust="pid"))
