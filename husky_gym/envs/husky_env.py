@@ -49,9 +49,9 @@ class HuskyEnv(gym.Env):
     ## Observation space
     ``Box`` with finite bounds per group (readings beyond them are clipped), float64, groups
     in ``observation_structure`` (units in ``observation_units``): gravity in the trunk frame,
-    roll and pitch, angular and linear velocity (trunk frame), 12 joint positions and velocities, sin/cos of the gait phase, foot
-    contact flags, produced thrust, the previous action, and on the beam the lateral offset and
-    heading relative to the path.
+    roll and pitch, angular and linear velocity (trunk frame), 12 joint positions and
+    velocities, sin/cos of the gait phase, foot contact flags, produced thrust, the previous
+    action, and on the beam the lateral offset and heading relative to the path.
 
     ## Rewards
     reward = forward + alive + roll + cone + thrust + action_rate, each term in
