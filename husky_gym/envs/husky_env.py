@@ -134,11 +134,14 @@ class HuskyEnv(gym.Env):
         self._reset_state()
         if self.config.push_magnitude[1] > 0:
             self._next_push = self.np_random.uniform(*self.config.push_interval)
-        self.sim.set_thrust(self._base_thrust())
+        # The EDFs start spooled up at the bias, the PID's output at zero error too.
+        idle = np.full(4, self.config.bias_thrust)
+        self.sim.set_thrust(idle)
+        self.sim.set_thrust_state(idle)
         self.sim.forward()
         self._x_before = self.sim.trunk_position()[0]
         obs, measured = self._observe()
-        info = self._info(measured, np.zeros(4))
+        info = self._info(measured, idle)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -160,8 +163,10 @@ class HuskyEnv(gym.Env):
         return inverted_pendulum_roll(self.sim.com_position(), support)
 
     def _base_thrust(self) -> np.ndarray:
+        """Base EDF thrust for the state last observed (the state the step starts from)."""
         if self.config.base_thrust == "pid":
-            return self.pid(self._roll_error(), self.sim.trunk_angvel_body()[0])
+            m = self._measured
+            return self.pid(m["roll_error"], m["angular_velocity"][0])
         return np.full(4, self.config.bias_thrust)
 
     def _thrust_command(self, wrench_action: np.ndarray | None) -> np.ndarray:
@@ -171,9 +176,9 @@ class HuskyEnv(gym.Env):
         wrench = self.allocation.wrench(base) + wrench_action * self._wrench_scale
         return self.allocation.allocate(wrench)
 
-    def _path_pose(self) -> tuple[float, float]:
+    def _path_pose(self, rpy: np.ndarray) -> tuple[float, float]:
         """Lateral offset from the beam's centre line (world y = 0) and heading along it."""
-        return float(self.sim.trunk_position()[1]), float(self.sim.trunk_rpy()[2])
+        return float(self.sim.trunk_position()[1]), float(rpy[2])
 
     def _apply_disturbances(self) -> None:
         cfg, t = self.config, self.sim.time
@@ -202,7 +207,7 @@ class HuskyEnv(gym.Env):
             residual = (applied[-12:] * self._residual_scale).reshape(4, 3)
         thrust = self._thrust_command(wrench_action)
         self.sim.set_thrust(thrust)
-        offset, heading = self._path_pose() if self.on_path else (0.0, 0.0)
+        offset, heading = self._measured["path"]
         self.sim.set_joint_targets(self.pipeline.step(residual, offset, heading))
         self._apply_disturbances()
         self.sim.step(cfg.frame_skip)
@@ -251,11 +256,13 @@ class HuskyEnv(gym.Env):
         metrics = cone_metrics(normal, tangential, sim.foot_velocities_world(),
                                self._mu, self.cone_params)
         rpy = sim.trunk_rpy()
+        angular_velocity = sim.trunk_angvel_body()
+        path = self._path_pose(rpy) if self.on_path else (0.0, 0.0)
         phase = 2.0 * math.pi * self.pipeline.phase
         parts = {
             "gravity": sim.gravity_body(),
             "roll_pitch": rpy[:2],
-            "angular_velocity": sim.trunk_angvel_body(),
+            "angular_velocity": angular_velocity,
             "linear_velocity": sim.trunk_linvel_body(),
             "joint_positions": sim.joint_positions(),
             "joint_velocities": sim.joint_velocities(),
@@ -265,14 +272,17 @@ class HuskyEnv(gym.Env):
             "previous_action": self._previous_action,
         }
         if self.on_path:
-            parts["path"] = self._path_pose()
+            parts["path"] = path
         obs = self.layout.assemble(parts)
         if self.config.observation_noise_scale > 0:
             obs = obs + self.np_random.normal(0.0, 1.0, obs.shape) * (
                 self.layout.noise_std * self.config.observation_noise_scale)
         obs = self.layout.clip(obs)
         self._last_obs = obs
-        return obs.copy(), {"rpy": rpy, "cone": metrics, "normal": normal}
+        self._measured = {"rpy": rpy, "cone": metrics, "normal": normal, "path": path,
+                          "angular_velocity": angular_velocity,
+                          "roll_error": self._roll_error()}
+        return obs.copy(), self._measured
 
     def _failure(self, measured: dict[str, Any]) -> str | None:
         support = self.scene.support_height_m
@@ -298,7 +308,7 @@ class HuskyEnv(gym.Env):
             y_position=float(position[1]),
             x_velocity=float(x_velocity),
             roll=float(measured["rpy"][0]),
-            roll_error=self._roll_error(),
+            roll_error=measured["roll_error"],
             cone_utilisation=metrics.utilisation.copy(),
             foot_slip=metrics.slip_speed.copy(),
             foot_normal_force=measured["normal"].copy(),
