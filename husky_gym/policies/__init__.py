@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 
@@ -16,10 +17,15 @@ BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
 
 
 def make(name: str, env: gym.Env) -> Policy:
-    """A policy by name for ``env`` (its action space, its allocation)."""
-    if name not in BASELINES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(BASELINES)}")
-    return BASELINES[name](env)
+    """A policy for ``env``: a baseline by name, or a trained agent by run folder or model zip."""
+    if name in BASELINES:
+        return BASELINES[name](env)
+    if name.endswith(".zip") or Path(name).is_dir():
+        from husky_gym.policies.agent import AgentPolicy
+
+        return AgentPolicy.load(name, env)
+    raise ValueError(f"unknown policy {name!r}; available: {sorted(BASELINES)}, a run folder "
+                     "or a model .zip")
 
 
 __all__ = ["BASELINES", "OpenLoopPolicy", "Policy", "RollPIDPolicy", "make"]

@@ -182,6 +182,8 @@ class ThrusterParams:
     unit_mass_kg: float = 1.0  # assumed propulsion unit (frame + 4 EDFs + wiring)
     unit_half_size_m: tuple[float, float, float] = (0.16, 0.21, 0.04)  # assumed box
     unit_z_m: float = 0.27  # assumed height of the unit's centre above the body centre
+    duct_diameter_m: float = 0.09  # assumed EDF duct (fan) diameter, for the power model
+    air_density_kg_m3: float = 1.225  # sea-level standard air
 
     def __post_init__(self) -> None:
         _require(_finite(self.max_thrust_n) and self.max_thrust_n >= 0,
@@ -192,6 +194,8 @@ class ThrusterParams:
         _require(_finite(self.tilt_deg) and -45.0 <= self.tilt_deg <= 45.0,
                  "thruster.tilt_deg", "within [-45, 45] deg", self.tilt_deg)
         _positive("thruster.unit_mass_kg", self.unit_mass_kg)
+        _positive("thruster.duct_diameter_m", self.duct_diameter_m)
+        _positive("thruster.air_density_kg_m3", self.air_density_kg_m3)
 
     def positions_m(self) -> tuple[tuple[float, float, float], ...]:
         """EDF positions in the trunk frame, order FR, FL, BR, BL."""

@@ -1,0 +1,11 @@
+#!/usr/bin/env python
+"""Evaluate policies side by side on identical seeded episodes; see the README.
+
+    python evaluate.py --policies open-loop pid runs/ppo/HuskyNarrowPath-v0_1 \
+        --envs HuskyNarrowPath-v0 --episodes 20 --out results/eval
+"""
+
+from husky_gym.training.evaluate_cli import main
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,75 @@
+"""The command line of evaluate.py."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from husky_gym.training.evaluation import (
+    EnvSpec,
+    evaluate,
+    markdown_table,
+    plot_comparison,
+    record_showcase,
+    summarise,
+    write_report,
+)
+from husky_gym.training.trainer import parse_env_kwargs
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
+    p.add_argument("--policies", nargs="+", default=["open-loop", "pid"],
+                   help="baseline names (open-loop, pid), run folders or model zips")
+    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v0"])
+    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="applied to every env")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0, help="first seed; episodes use seed.. seed+N-1")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", type=Path, default=Path("results/eval"))
+    p.add_argument("--video", action="store_true", help="mp4 (or gif) of one episode per policy")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-progress-bar", action="store_true")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    import gymnasium as gym
+
+    import husky_gym  # noqa: F401
+    from husky_gym import policies
+
+    try:
+        kwargs = parse_env_kwargs(args.env_kwargs)
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        specs = [EnvSpec(env_id, kwargs) for env_id in args.envs]
+        for spec in specs:  # fail fast, in this process, on any bad name or mismatch
+            if spec.env_id not in gym.registry:
+                raise ValueError(f"unknown env id {spec.env_id!r}")
+            env = gym.make(spec.env_id, **spec.kwargs)
+            for name in args.policies:
+                policies.make(name, env)
+            env.close()
+    except ValueError as err:
+        sys.exit(f"evaluate.py: error: {err}")
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    episodes = evaluate(args.policies, specs, seeds, args.workers,
+                        progress=not args.no_progress_bar)
+    paths = write_report(episodes, args.out)
+    rows = summarise(episodes)
+    print(markdown_table(rows))
+    if not args.no_plots:
+        paths["comparison"] = plot_comparison(rows, args.out)
+        for spec in specs:
+            out = args.out if len(specs) == 1 else args.out / spec.env_id
+            out.mkdir(parents=True, exist_ok=True)
+            shown = record_showcase(args.policies, spec, seeds[0], out, args.video)
+            paths[f"traces {spec.label}"] = shown["traces"]
+            for v in shown["videos"]:
+                paths[f"video {v.stem}"] = v
+    for what, path in paths.items():
+        print(f"wrote {what}: {path}")

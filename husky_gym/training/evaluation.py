@@ -1,0 +1,354 @@
+"""Evaluation: policies side by side on identical seeded episodes, with tables, plots and video.
+
+Every policy (baseline name, run folder or model zip) runs the same seeds on each env spec;
+episodes are spread over worker processes. Metrics per episode come only from the observation
+and ``info``, as a policy sees them.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import multiprocessing as mp
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_FRAME_EVERY = 4  # video at a quarter of the control rate: 25 frames/s
+METRICS = ("success", "distance_m", "mean_speed_mps", "rms_roll_deg", "max_roll_deg",
+           "cone_violation_rate", "mean_slip_mps", "thrust_impulse_ns", "thrust_energy_j",
+           "cost_of_transport", "control_time_us")
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    env_id: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        extra = ",".join(f"{k}={v}" for k, v in sorted(self.kwargs.items()))
+        return f"{self.env_id}[{extra}]" if extra else self.env_id
+
+
+@dataclass
+class Episode:
+    policy: str
+    env: str
+    seed: int
+    steps: int
+    failure: str | None
+    success: bool
+    distance_m: float
+    mean_speed_mps: float
+    rms_roll_deg: float
+    max_roll_deg: float
+    cone_violation_rate: float
+    mean_slip_mps: float
+    thrust_impulse_ns: float
+    thrust_energy_j: float
+    cost_of_transport: float
+    control_time_us: float
+
+
+@dataclass
+class Trace:
+    """Time series of one episode, for the thesis-style plots."""
+
+    t: list[float] = field(default_factory=list)
+    roll_deg: list[float] = field(default_factory=list)
+    y_m: list[float] = field(default_factory=list)
+    x_m: list[float] = field(default_factory=list)
+    thrust_n: list[list[float]] = field(default_factory=list)
+    normal_n: list[list[float]] = field(default_factory=list)
+
+
+def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
+                frames: list | None = None, frame_every: int = 4) -> tuple[Episode, Trace | None]:
+    """One seeded episode; metrics from info only. With ``frames``, every ``frame_every``-th
+    step is rendered into it."""
+    from husky_gym.dynamics.energy import cost_of_transport, edf_ideal_power_w
+
+    husky = env.unwrapped
+    dt, thruster = husky.dt, husky.robot.thruster
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed)
+    x0 = info["x_position"]
+    rolls, act_s, impulse, energy = [], [], 0.0, 0.0
+    contact_feet = violations = 0
+    slip_sum = 0.0
+    record = Trace() if trace else None
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        start = time.perf_counter()
+        action = policy.act(obs, info)
+        act_s.append(time.perf_counter() - start)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        rolls.append(info["roll"])
+        thrust = info["thrust"]
+        impulse += float(np.sum(thrust)) * dt
+        energy += edf_ideal_power_w(thrust, thruster) * dt
+        in_contact = info["foot_normal_force"] > husky.cone_params.min_normal_n
+        contact_feet += int(in_contact.sum())
+        violations += int(info["cost"])
+        slip_sum += float(info["foot_slip"][in_contact].sum())
+        if record is not None:
+            record.t.append(steps * dt)
+            record.roll_deg.append(math.degrees(info["roll"]))
+            record.x_m.append(info["x_position"])
+            record.y_m.append(info["y_position"])
+            record.thrust_n.append(list(map(float, thrust)))
+            record.normal_n.append(list(map(float, info["foot_normal_force"])))
+        if frames is not None and steps % frame_every == 1:
+            frames.append(env.render())
+    distance = info["x_position"] - x0
+    duration = steps * dt
+    roll = np.asarray(rolls)
+    episode = Episode(
+        policy=getattr(policy, "name", str(policy)), env=husky.spec.id if husky.spec else "",
+        seed=seed, steps=steps, failure=info.get("failure"), success=not terminated,
+        distance_m=float(distance), mean_speed_mps=float(distance / duration),
+        rms_roll_deg=float(np.degrees(np.sqrt(np.mean(roll**2)))),
+        max_roll_deg=float(np.degrees(np.abs(roll).max())),
+        cone_violation_rate=violations / max(contact_feet, 1),
+        mean_slip_mps=slip_sum / max(contact_feet, 1),
+        thrust_impulse_ns=impulse, thrust_energy_j=energy,
+        cost_of_transport=cost_of_transport(energy, husky.sim.total_mass_kg, distance),
+        control_time_us=float(np.median(act_s) * 1e6),
+    )
+    return episode, record
+
+
+def _worker(task: tuple[str, EnvSpec, list[int]]) -> list[Episode]:
+    import gymnasium as gym
+
+    import husky_gym  # noqa: F401
+    from husky_gym import policies
+
+    name, spec, seeds = task
+    env = gym.make(spec.env_id, **spec.kwargs)
+    policy = policies.make(name, env)
+    out = []
+    for seed in seeds:
+        episode, _ = run_episode(env, policy, seed)
+        episode.policy, episode.env = name, spec.label
+        out.append(episode)
+    env.close()
+    return out
+
+
+def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
+             workers: int = 1, progress: bool = True) -> list[Episode]:
+    """Every policy on every spec over the same seeds."""
+    chunks = max(1, min(len(seeds), workers * 2))
+    tasks = [(name, spec, list(part)) for spec in specs for name in policy_names
+             for part in np.array_split(np.asarray(seeds), chunks) if len(part)]
+    tasks = [(n, s, [int(x) for x in p]) for n, s, p in tasks]
+    bar = _progress(len(tasks), progress)
+    results: list[Episode] = []
+    if workers <= 1:
+        for task in tasks:
+            results.extend(_worker(task))
+            bar.update(1)
+    else:
+        context = mp.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            for episodes in pool.map(_worker, tasks):
+                results.extend(episodes)
+                bar.update(1)
+    bar.close()
+    return results
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="episodes", unit="task", disable=not enabled)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def summarise(episodes: Iterable[Episode]) -> list[dict[str, Any]]:
+    """One row per (env, policy): means of each metric and the success interval."""
+    groups: dict[tuple[str, str], list[Episode]] = {}
+    for e in episodes:
+        groups.setdefault((e.env, e.policy), []).append(e)
+    rows = []
+    for (env, policy), eps in groups.items():
+        n, wins = len(eps), sum(e.success for e in eps)
+        low, high = wilson_interval(wins, n)
+        row: dict[str, Any] = {"env": env, "policy": policy, "episodes": n,
+                               "success_rate": wins / n, "success_low": low,
+                               "success_high": high}
+        for metric in METRICS[1:]:
+            values = np.array([getattr(e, metric) for e in eps], dtype=float)
+            finite = values[np.isfinite(values)]
+            row[metric] = float(finite.mean()) if finite.size else math.inf
+        failures: dict[str, int] = {}
+        for e in eps:
+            if e.failure:
+                failures[e.failure] = failures.get(e.failure, 0) + 1
+        row["failures"] = failures
+        rows.append(row)
+    return rows
+
+
+_COLUMNS = (("policy", "policy", "{}"), ("success_rate", "success", "{:.0%}"),
+            ("distance_m", "distance m", "{:.2f}"), ("mean_speed_mps", "speed m/s", "{:.3f}"),
+            ("rms_roll_deg", "RMS roll deg", "{:.2f}"), ("max_roll_deg", "max roll deg",
+                                                          "{:.2f}"),
+            ("cone_violation_rate", "cone viol.", "{:.3f}"), ("mean_slip_mps", "slip m/s",
+                                                               "{:.4f}"),
+            ("thrust_impulse_ns", "impulse N s", "{:.1f}"), ("thrust_energy_j", "EDF energy J",
+                                                              "{:.0f}"),
+            ("cost_of_transport", "CoT", "{:.1f}"), ("control_time_us", "control us",
+                                                     "{:.0f}"))
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    out = []
+    for env in dict.fromkeys(r["env"] for r in rows):
+        out.append(f"### {env}\n")
+        out.append("| " + " | ".join(h for _, h, _ in _COLUMNS) + " | 95 % CI | failures |")
+        out.append("|" + "---|" * (len(_COLUMNS) + 2))
+        for r in (r for r in rows if r["env"] == env):
+            cells = [fmt.format(r[key]) for key, _, fmt in _COLUMNS]
+            ci = f"{r['success_low']:.0%}-{r['success_high']:.0%}"
+            out.append("| " + " | ".join(cells) + f" | {ci} | {r['failures'] or '-'} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def write_report(episodes: list[Episode], out_dir: Path) -> dict[str, Path]:
+    """results.md, results.csv (one row per episode), results.json (summary and episodes)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = summarise(episodes)
+    paths = {"markdown": out_dir / "results.md", "csv": out_dir / "results.csv",
+             "json": out_dir / "results.json"}
+    paths["markdown"].write_text(markdown_table(rows))
+    with open(paths["csv"], "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(asdict(episodes[0])))
+        writer.writeheader()
+        for e in episodes:
+            writer.writerow(asdict(e))
+    paths["json"].write_text(json.dumps({"summary": rows,
+                                         "episodes": [asdict(e) for e in episodes]},
+                                        indent=1, default=_json_default))
+    return paths
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return str(value)
+
+
+def plot_comparison(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+    """Bars of the main metrics per policy, one figure per env."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = ("success_rate", "distance_m", "rms_roll_deg", "cone_violation_rate",
+               "thrust_energy_j")
+    envs = list(dict.fromkeys(r["env"] for r in rows))
+    fig, axes = plt.subplots(len(envs), len(metrics), figsize=(3.2 * len(metrics),
+                                                              2.8 * len(envs)), squeeze=False)
+    for i, env in enumerate(envs):
+        sub = [r for r in rows if r["env"] == env]
+        names = [Path(r["policy"]).name or r["policy"] for r in sub]
+        for j, metric in enumerate(metrics):
+            ax = axes[i, j]
+            ax.bar(names, [r[metric] for r in sub], color="tab:blue")
+            ax.set_title(metric.replace("_", " "), fontsize=9)
+            ax.tick_params(axis="x", labelrotation=30, labelsize=7)
+        axes[i, 0].set_ylabel(env, fontsize=8)
+    fig.tight_layout()
+    path = out_dir / "comparison.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_traces(traces: dict[str, Trace], out_dir: Path, title: str) -> Path:
+    """Roll, lateral position, thrust and foot forces against time, one line per policy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(8, 8))
+    for name, tr in traces.items():
+        label = Path(name).name or name
+        axes[0].plot(tr.t, tr.roll_deg, label=label, linewidth=1)
+        axes[1].plot(tr.t, tr.y_m, linewidth=1)
+        axes[2].plot(tr.t, np.sum(tr.thrust_n, axis=1), linewidth=1)
+        axes[3].plot(tr.t, np.sum(tr.normal_n, axis=1), linewidth=1)
+    for ax, label in zip(axes, ("roll (deg)", "lateral y (m)", "total thrust (N)",
+                                "total foot normal force (N)")):
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = out_dir / "traces.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: Path,
+                    video: bool, width: int = 480, height: int = 360) -> dict[str, Any]:
+    """One episode per policy with its time series (and frames when ``video``)."""
+    import gymnasium as gym
+
+    import husky_gym  # noqa: F401
+    from husky_gym import policies
+
+    traces: dict[str, Trace] = {}
+    videos: list[Path] = []
+    for name in policy_names:
+        kwargs = dict(spec.kwargs)
+        if video:
+            kwargs.update(render_mode="rgb_array", width=width, height=height)
+        env = gym.make(spec.env_id, **kwargs)
+        frames: list | None = [] if video else None
+        _, trace = run_episode(env, policies.make(name, env), seed, trace=True, frames=frames,
+                               frame_every=_FRAME_EVERY)
+        traces[name] = trace
+        if frames:
+            fps = env.unwrapped.metadata["render_fps"] // _FRAME_EVERY
+            videos.append(_write_video(frames, out_dir, name, fps=fps))
+        env.close()
+    plot = plot_traces(traces, out_dir, f"{spec.label}, seed {seed}")
+    return {"traces": plot, "videos": videos}
+
+
+def _write_video(frames: list, out_dir: Path, name: str, fps: int) -> Path:
+    import imageio.v3 as iio
+
+    stem = (Path(name).name or name).replace("/", "_")
+    try:
+        path = out_dir / f"{stem}.mp4"
+        iio.imwrite(path, np.stack(frames), fps=fps, codec="libx264")
+    except Exception:  # no ffmpeg plugin: a GIF needs only pillow
+        path = out_dir / f"{stem}.gif"
+        iio.imwrite(path, np.stack(frames), duration=1000 / fps, loop=0)
+    return path

@@ -1,0 +1,22 @@
+# SAC defaults per env id, in RL Zoo's format.
+HuskyNarrowPath-v0: &husky-sac
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  n_envs: 1
+  normalize: false
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  gamma: 0.99
+  tau: 0.005
+  ent_coef: 'auto'
+  policy_kwargs: "dict(log_std_init=-2, net_arch=[256, 256])"
+
+HuskyNarrowPathPush-v0:
+  <<: *husky-sac
+
+HuskyWalk-v0:
+  <<: *husky-sac
