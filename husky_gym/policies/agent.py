@@ -34,6 +34,21 @@ def _resolve(path: Path) -> tuple[Path, Path | None]:
     return path, vecnormalize_for(path)
 
 
+def training_env_kwargs(path: str | Path) -> dict[str, Any]:
+    """The env kwargs a run was trained with (its config.yml), {} for a zip outside a run."""
+    path = Path(path)
+    if path.is_dir():
+        run = path
+    else:
+        run = path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    config = run / "config.yml"
+    if not config.is_file():
+        return {}
+    import yaml
+
+    return dict((yaml.safe_load(config.read_text()) or {}).get("env_kwargs") or {})
+
+
 class AgentPolicy:
     """A trained agent: normalises the observation like training did, then acts greedily."""
 

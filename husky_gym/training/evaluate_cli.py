@@ -8,6 +8,7 @@ from pathlib import Path
 
 from husky_gym.training.evaluation import (
     EnvSpec,
+    env_kwargs_for,
     evaluate,
     markdown_table,
     plot_comparison,
@@ -50,10 +51,10 @@ def main(argv: list[str] | None = None) -> None:
         for spec in specs:  # fail fast, in this process, on any bad name or mismatch
             if spec.env_id not in gym.registry:
                 raise ValueError(f"unknown env id {spec.env_id!r}")
-            env = gym.make(spec.env_id, **spec.kwargs)
             for name in args.policies:
+                env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
                 policies.make(name, env)
-            env.close()
+                env.close()
     except ValueError as err:
         sys.exit(f"evaluate.py: error: {err}")
     seeds = list(range(args.seed, args.seed + args.episodes))

@@ -126,6 +126,21 @@ def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
     return episode, record
 
 
+def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
+    """A trained agent meets the env as it was trained (its action mode, base thrust...), then
+    the evaluation's own kwargs on top (pushes, friction...)."""
+    from husky_gym import policies
+
+    kwargs = {} if name in policies.BASELINES else _training_kwargs(name)
+    return {**kwargs, **spec.kwargs}
+
+
+def _training_kwargs(name: str) -> dict[str, Any]:
+    from husky_gym.policies.agent import training_env_kwargs
+
+    return training_env_kwargs(name)
+
+
 def _worker(task: tuple[str, EnvSpec, list[int]]) -> list[Episode]:
     import gymnasium as gym
 
@@ -133,7 +148,7 @@ def _worker(task: tuple[str, EnvSpec, list[int]]) -> list[Episode]:
     from husky_gym import policies
 
     name, spec, seeds = task
-    env = gym.make(spec.env_id, **spec.kwargs)
+    env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
     policy = policies.make(name, env)
     out = []
     for seed in seeds:
@@ -325,7 +340,7 @@ def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: 
     traces: dict[str, Trace] = {}
     videos: list[Path] = []
     for name in policy_names:
-        kwargs = dict(spec.kwargs)
+        kwargs = env_kwargs_for(name, spec)
         if video:
             kwargs.update(render_mode="rgb_array", width=width, height=height)
         env = gym.make(spec.env_id, **kwargs)

@@ -158,6 +158,19 @@ def test_evaluate_bad_input(argv: list[str], message: str, tmp_path: Path) -> No
     assert result.returncode != 0 and message in result.stderr
 
 
+def test_agents_are_evaluated_with_their_training_env_kwargs(tmp_path, tiny_hyperparams) -> None:
+    from husky_gym.training.evaluation import env_kwargs_for
+
+    run = train(_args(tmp_path, tiny_hyperparams, timesteps=256,
+                      env_kwargs={"base_thrust": "pid", "push_magnitude": (1.0, 2.0)}))
+    spec = EnvSpec("HuskyWalk-v0", {"push_magnitude": (3.0, 4.0)})
+    assert env_kwargs_for(str(run), spec) == {"base_thrust": "pid",
+                                              "push_magnitude": (3.0, 4.0)}
+    assert env_kwargs_for("pid", spec) == {"push_magnitude": (3.0, 4.0)}
+    episodes = evaluate([str(run)], [spec], seeds=[0], progress=False)
+    assert episodes[0].steps > 0
+
+
 def test_mismatched_and_corrupt_models_fail_clearly(ppo_run: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="observation space"):
         policies.make(str(ppo_run), gym.make("HuskyNarrowPath-v0"))
