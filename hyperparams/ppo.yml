@@ -1,6 +1,7 @@
 # PPO defaults per env id, in RL Zoo's format (python -m rl_zoo3.train --conf-file reads it too).
-# Budgets are for a 2-core CPU: about 1,000 env steps per second with one env.
-HuskyNarrowPath-v0: &husky-ppo
+# On the beam the agent learns a correction on top of the roll PID (base_thrust: pid): from
+# scratch PPO spends its first hundreds of thousands of steps learning not to fall in roll.
+HuskyWalk-v0: &husky-ppo
   n_timesteps: !!float 8e5
   policy: 'MlpPolicy'
   n_envs: 1
@@ -16,8 +17,12 @@ HuskyNarrowPath-v0: &husky-ppo
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-1.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
 
+HuskyNarrowPath-v0:
+  <<: *husky-ppo
+  env_kwargs:
+    base_thrust: pid
+
 HuskyNarrowPathPush-v0:
   <<: *husky-ppo
-
-HuskyWalk-v0:
-  <<: *husky-ppo
+  env_kwargs:
+    base_thrust: pid

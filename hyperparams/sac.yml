@@ -1,5 +1,5 @@
 # SAC defaults per env id, in RL Zoo's format.
-HuskyNarrowPath-v0: &husky-sac
+HuskyWalk-v0: &husky-sac
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
   n_envs: 1
@@ -15,8 +15,12 @@ HuskyNarrowPath-v0: &husky-sac
   ent_coef: 'auto'
   policy_kwargs: "dict(log_std_init=-2, net_arch=[256, 256])"
 
+HuskyNarrowPath-v0:
+  <<: *husky-sac
+  env_kwargs:
+    base_thrust: pid
+
 HuskyNarrowPathPush-v0:
   <<: *husky-sac
-
-HuskyWalk-v0:
-  <<: *husky-sac
+  env_kwargs:
+    base_thrust: pid
