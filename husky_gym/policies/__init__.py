@@ -9,10 +9,12 @@ import gymnasium as gym
 
 from husky_gym.policies.base import Policy
 from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy
+from husky_gym.policies.mpc import MPCPolicy
 
 BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
     OpenLoopPolicy.name: OpenLoopPolicy,
     RollPIDPolicy.name: RollPIDPolicy,
+    MPCPolicy.name: MPCPolicy,
 }
 
 
@@ -28,4 +30,4 @@ def make(name: str, env: gym.Env) -> Policy:
                      "or a model .zip")
 
 
-__all__ = ["BASELINES", "OpenLoopPolicy", "Policy", "RollPIDPolicy", "make"]
+__all__ = ["BASELINES", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy", "make"]
