@@ -221,36 +221,54 @@ class ThrusterAllocation:
         if tables is None:
             p_key = self._priority_key(priority)
             tables = self._cache.get(p_key) or self._tables(p_key)
-        p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1 = tables
+        return self._solve(w, tables)
 
-        big = float(np.abs(w).max())
+    def allocate_unchecked(self, wrench: np.ndarray) -> np.ndarray:
+        """``allocate(wrench)`` with the default priority, for a finite (3,) float array.
+
+        No validation: for callers that build the wrench themselves every control tick (the
+        environments). Same result as ``allocate``, to the bit.
+        """
+        tables = self._cache.get(DEFAULT_PRIORITY) or self._tables(DEFAULT_PRIORITY)
+        return self._solve(wrench, tables)
+
+    def _solve(self, w: np.ndarray, tables: tuple) -> np.ndarray:
+        (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
+         gain_free, base0_free, base1_free) = tables
+        fmax = self._fmax
+        w0, w1, w2 = w.tolist()
+        big = max(abs(w0), abs(w1), abs(w2))
         if big > _HUGE:  # the box is below rounding next to such a request: keep its direction
             w = w * (_HUGE / big)
         pw = p * w
         c = float(equal_dir @ pw) / equal_norm2 if equal_norm2 > 0.0 else 0.0
-        c = min(max(c, 0.0), self._fmax)
-        lo, hi = -self._box_tol, self._fmax + self._box_tol
+        c = min(max(c, 0.0), fmax)
+        lo, hi = -self._box_tol, fmax + self._box_tol
 
         # All four free (pattern 0): if that solution lies in the box it is the optimum, since it
         # is optimal, and the closest to equal sharing, over all of R^4. The common case.
-        f = base0[0] + c * base1[0] + gain[:N_THRUSTERS] @ pw
-        if f.min() >= lo and f.max() <= hi:
-            return np.clip(f, 0.0, self._fmax)
+        f = (base0_free + c * base1_free + gain_free @ pw).tolist()
+        if min(f) >= lo and max(f) <= hi:
+            # np.clip's rule on floats: a value moves only when strictly outside.
+            return np.array([0.0 if v < 0.0 else (fmax if v > fmax else v) for v in f])
 
         # The free forces are affine in (c, pw): f = base0 + c base1 + K pw, per pattern.
         cand = base0 + c * base1 + (gain @ pw).reshape(-1, N_THRUSTERS)
-        inside = (cand.min(axis=1) >= lo) & (cand.max(axis=1) <= hi)
-        np.clip(cand, 0.0, self._fmax, out=cand)
+        # In the box iff no EDF is out: each row of four bools read as one uint32 is then 0
+        # (a reduction along an axis of length 4 costs several times more).
+        out = (cand < lo) | (cand > hi)
+        inside = np.flatnonzero(out.view(np.uint32).ravel() == 0)
+        cand = cand[inside]
+        np.clip(cand, 0.0, fmax, out=cand)
         r = cand @ weighted_b.T - pw
         resid = np.sqrt(np.einsum("ij,ij->i", r, r))
-        resid[~inside] = np.inf
         # Candidates whose error differs only by rounding are the same optimum: pick the one
         # closest to equal sharing among them.
         scale = float(np.sqrt(pw @ pw)) + box_scale
         ties = resid <= resid.min() + _TIE_TOL * max(scale, 1.0)
         d = cand - c
         spread = np.einsum("ij,ij->i", d, d)
-        return cand[np.argmin(np.where(ties, spread, np.inf))].copy()
+        return cand[np.argmin(np.where(ties, spread, np.inf))]
 
     def _priority_key(self, priority: object) -> _PriorityKey:
         p = _array("priority", priority, (3,))
@@ -290,8 +308,10 @@ class ThrusterAllocation:
             base1[i] = project @ free_mask.astype(float)
         equal_dir = weighted_b @ np.ones(N_THRUSTERS)
         box_scale = self._fmax * float(np.abs(weighted_b).sum())
+        gain = gain.reshape(n * N_THRUSTERS, 3)
+        # Views of pattern 0 (all free), which allocate() tries first.
         tables = (p, weighted_b, equal_dir, float(equal_dir @ equal_dir),
-                  box_scale, gain.reshape(n * N_THRUSTERS, 3), base0, base1)
+                  box_scale, gain, base0, base1, gain[:N_THRUSTERS], base0[0], base1[0])
         if len(self._cache) >= 16:
             self._cache.clear()
         self._cache[p_key] = tables

@@ -184,14 +184,39 @@ def cone_metrics(
     if normal.ndim != 1:
         raise ValueError(f"normal_n must have shape (n_feet,), got shape {normal.shape}")
     n = normal.shape[0]
-    in_contact, u = _utilisation(normal, _tangential_magnitude(tangential_n, n),
-                                 _friction(mu, n), p.min_normal_n)
+    t_mag = _tangential_magnitude(tangential_n, n)
+    friction = _friction(mu, n)
     v = _velocities(foot_velocity_world)
     if v.shape[0] != n:
         raise ValueError(f"foot_velocity_world must have shape ({n}, 3), got shape {v.shape}")
-    slip = _slip(v, in_contact)
-    # np.minimum/np.maximum rather than np.clip: same result, half the call overhead.
-    ramp = (u - p.utilisation_margin) / (1.0 - p.utilisation_margin)
-    cost = np.minimum(np.maximum(ramp, 0.0), 1.0) + np.minimum(slip / p.slip_speed_ref_mps, 1.0)
-    violation = in_contact & ((u >= p.violation_utilisation) | (slip >= p.violation_slip_mps))
-    return ConeMetrics(in_contact, u, slip, cost, violation)
+    return cone_metrics_unchecked(normal, t_mag, v, friction, p)
+
+
+def cone_metrics_unchecked(normal: np.ndarray, t_mag: np.ndarray, v: np.ndarray,
+                           mu: float | np.ndarray, p: ConeMetricParams) -> ConeMetrics:
+    """``cone_metrics`` without validation: finite (n,) normal forces and tangential
+    magnitudes, (n, 3) velocities, mu > 0 (a float or (n,)); the same result.
+
+    The env calls this every step with four feet, where numpy's per-call cost outweighs the
+    arithmetic; so the per-foot formulas run on floats (the same IEEE operations as the
+    vectorised form, hence the same bits). np.hypot stays vectorised: it rounds differently
+    from math.hypot.
+    """
+    horizontal = np.hypot(v[:, 0], v[:, 1]).tolist()
+    per_foot = isinstance(mu, np.ndarray) and mu.ndim
+    mus = mu.tolist() if per_foot else [float(mu)] * len(horizontal)
+    min_normal, margin = p.min_normal_n, p.utilisation_margin
+    width, slip_ref = 1.0 - margin, p.slip_speed_ref_mps
+    violation_u, violation_slip = p.violation_utilisation, p.violation_slip_mps
+    contact, utilisation, slip, cost, violation = [], [], [], [], []
+    for f_n, f_t, speed, m in zip(normal.tolist(), t_mag.tolist(), horizontal, mus):
+        touching = f_n >= min_normal
+        u = f_t / (m * f_n) if touching else 0.0
+        s = speed if touching else 0.0
+        contact.append(touching)
+        utilisation.append(u)
+        slip.append(s)
+        cost.append(min(max((u - margin) / width, 0.0), 1.0) + min(s / slip_ref, 1.0))
+        violation.append(touching and (u >= violation_u or s >= violation_slip))
+    return ConeMetrics(np.array(contact, dtype=bool), np.array(utilisation), np.array(slip),
+                       np.array(cost), np.array(violation, dtype=bool))

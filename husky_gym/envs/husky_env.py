@@ -17,7 +17,7 @@ from gymnasium import spaces
 
 from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
 from husky_gym.dynamics.allocation import ThrusterAllocation
-from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
+from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics_unchecked
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
@@ -30,6 +30,7 @@ _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; TimeLimit trunc
 _BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
 FAILURES = ("physics_diverged", "trunk_low", "trunk_contact", "roll_limit", "left_beam")
 REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate")
+_REWARD_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
 
 
 class HuskyEnv(gym.Env):
@@ -88,6 +89,7 @@ class HuskyEnv(gym.Env):
         self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
         self.cone_params = ConeMetricParams()
         self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))
+        self._allocation_matrix_t = self.allocation.matrix.T  # wrench(f) = f @ this
         self._wrench_scale = np.asarray(cfg.wrench_scale, dtype=float)
         self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
         self.on_path = cfg.scene == "beam"
@@ -139,8 +141,8 @@ class HuskyEnv(gym.Env):
         self.sim.set_thrust(idle)
         self.sim.set_thrust_state(idle)
         self.sim.forward()
-        self._x_before = self.sim.trunk_position()[0]
         obs, measured = self._observe()
+        self._x_before = measured["position"][0]
         info = self._info(measured, idle)
         if self.render_mode == "human":
             self.render()
@@ -154,13 +156,25 @@ class HuskyEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError("action must be finite; got NaN or inf at index "
                              f"{np.flatnonzero(~np.isfinite(a)).tolist()} (the env is unchanged)")
-        return np.clip(a, -1.0, 1.0)
+        # np.clip's result for finite values at a third of its call overhead.
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
-    def _roll_error(self) -> float:
-        feet = self.sim.foot_positions_world()
-        stance = self.pipeline.stance
-        support = feet[stance].mean(axis=0) if stance.any() else feet.mean(axis=0)
-        return inverted_pendulum_roll(self.sim.com_position(), support)
+    def _roll_error(self, feet: list[list[float]]) -> float:
+        """Inverted-pendulum roll about the scheduled support feet (all four in flight).
+
+        ``feet`` is the (4, 3) foot positions as lists; the mean sums rows in order and then
+        divides, as ndarray.mean(axis=0) does.
+        """
+        support = [f for f, on_ground in zip(feet, self.pipeline.stance.tolist()) if on_ground]
+        if not support:
+            support = feet
+        n = len(support)
+        x, y, z = support[0]
+        for fx, fy, fz in support[1:]:
+            x += fx
+            y += fy
+            z += fz
+        return inverted_pendulum_roll(self.sim.com_position(), (x / n, y / n, z / n))
 
     def _base_thrust(self) -> np.ndarray:
         """Base EDF thrust for the state last observed (the state the step starts from)."""
@@ -173,12 +187,16 @@ class HuskyEnv(gym.Env):
         base = self._base_thrust()
         if wrench_action is None:
             return base
-        wrench = self.allocation.wrench(base) + wrench_action * self._wrench_scale
-        return self.allocation.allocate(wrench)
+        # The bias wrench is a constant; allocation.wrench would recompute it, validated.
+        base_wrench = (self._bias_wrench if self.config.base_thrust == "none"
+                       else base @ self._allocation_matrix_t)
+        # The wrench is finite by construction (clipped action): skip the validation.
+        return self.allocation.allocate_unchecked(base_wrench + wrench_action * self._wrench_scale)
 
-    def _path_pose(self, rpy: np.ndarray) -> tuple[float, float]:
+    @staticmethod
+    def _path_pose(position: list[float], yaw: float) -> tuple[float, float]:
         """Lateral offset from the beam's centre line (world y = 0) and heading along it."""
-        return float(self.sim.trunk_position()[1]), float(rpy[2])
+        return position[1], yaw
 
     def _apply_disturbances(self) -> None:
         cfg, t = self.config, self.sim.time
@@ -208,24 +226,26 @@ class HuskyEnv(gym.Env):
         thrust = self._thrust_command(wrench_action)
         self.sim.set_thrust(thrust)
         offset, heading = self._measured["path"]
-        self.sim.set_joint_targets(self.pipeline.step(residual, offset, heading))
+        # Residual and path are finite by construction: the pipeline's unchecked path.
+        self.sim.set_joint_targets(self.pipeline.step_unchecked(residual, offset, heading))
         self._apply_disturbances()
         self.sim.step(cfg.frame_skip)
 
         if self.sim.diverged():
             return self._diverged(a)
         obs, measured = self._observe()
-        x_after = self.sim.trunk_position()[0]
+        x_after = measured["position"][0]
         x_velocity = (x_after - self._x_before) / self.dt
         self._x_before = x_after
         metrics = measured["cone"]
+        thrust_fraction = measured["thrust_fraction"]
+        # forward stays a numpy scalar, as when positions were read as arrays: info keeps its types.
         terms = {
-            "forward": cfg.forward_reward_weight * x_velocity,
+            "forward": cfg.forward_reward_weight * np.float64(x_velocity),
             "alive": cfg.healthy_reward,
             "roll": -cfg.roll_cost_weight * measured["rpy"][0] ** 2,
             "cone": -cfg.cone_cost_weight * float(metrics.cost.sum()),
-            "thrust": -cfg.thrust_cost_weight * float(
-                np.sum((self.sim.thrust() / self.max_thrust) ** 2)),
+            "thrust": -cfg.thrust_cost_weight * float(np.sum(thrust_fraction ** 2)),
             "action_rate": -cfg.action_rate_cost_weight * float(
                 np.sum((a - self._previous_action) ** 2)),
         }
@@ -245,74 +265,85 @@ class HuskyEnv(gym.Env):
         """End the episode cleanly: last finite observation, zero reward, reason in info."""
         self._previous_action = action
         obs = self._last_obs if self._last_obs is not None else np.zeros(self.layout.size)
-        info = {f"reward_{name}": 0.0 for name in REWARD_TERMS}
+        info = dict.fromkeys(_REWARD_KEYS, 0.0)
         info.update(failure="physics_diverged", cost=0.0)
         return obs.copy(), 0.0, True, False, info
 
     # -- measurement ---------------------------------------------------------------------------
     def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """Observation and the step's measurements, each read from the sim once."""
         sim = self.sim
-        normal, tangential = sim.foot_contact_forces()
-        metrics = cone_metrics(normal, tangential, sim.foot_velocities_world(),
-                               self._mu, self.cone_params)
+        normal, tangential, trunk_contact = sim.scan_contacts()
+        # Forces and velocities come from the sim, finite (diverged states end before this).
+        metrics = cone_metrics_unchecked(normal, tangential, sim.foot_velocities_world(),
+                                         self._mu, self.cone_params)
         rpy = sim.trunk_rpy()
+        roll, pitch, yaw = rpy.tolist()
+        position = sim.trunk_position().tolist()
         angular_velocity = sim.trunk_angvel_body()
-        path = self._path_pose(rpy) if self.on_path else (0.0, 0.0)
+        path = self._path_pose(position, yaw) if self.on_path else (0.0, 0.0)
         phase = 2.0 * math.pi * self.pipeline.phase
-        parts = {
-            "gravity": sim.gravity_body(),
-            "roll_pitch": rpy[:2],
-            "angular_velocity": angular_velocity,
-            "linear_velocity": sim.trunk_linvel_body(),
-            "joint_positions": sim.joint_positions(),
-            "joint_velocities": sim.joint_velocities(),
-            "gait_phase": (math.sin(phase), math.cos(phase)),
-            "foot_contacts": metrics.in_contact.astype(np.float64),
-            "thrust": sim.thrust() / self.max_thrust,
-            "previous_action": self._previous_action,
-        }
+        thrust = sim.thrust()
+        thrust_fraction = thrust / self.max_thrust
+        parts = (
+            sim.gravity_body(),
+            (roll, pitch),
+            angular_velocity,
+            sim.trunk_linvel_body(),
+            sim.joint_positions(),
+            sim.joint_velocities(),
+            (math.sin(phase), math.cos(phase)),
+            metrics.in_contact,
+            thrust_fraction,
+            self._previous_action,
+        )
         if self.on_path:
-            parts["path"] = path
-        obs = self.layout.assemble(parts)
+            parts += (path,)
+        obs = self.layout.pack(parts)
         if self.config.observation_noise_scale > 0:
             obs = obs + self.np_random.normal(0.0, 1.0, obs.shape) * (
                 self.layout.noise_std * self.config.observation_noise_scale)
         obs = self.layout.clip(obs)
         self._last_obs = obs
+        feet = sim.foot_positions_world().tolist()
         self._measured = {"rpy": rpy, "cone": metrics, "normal": normal, "path": path,
                           "angular_velocity": angular_velocity,
-                          "roll_error": self._roll_error()}
+                          "roll_error": self._roll_error(feet), "position": position,
+                          "feet": feet, "trunk_contact": trunk_contact, "thrust": thrust,
+                          "thrust_fraction": thrust_fraction}
         return obs.copy(), self._measured
 
     def _failure(self, measured: dict[str, Any]) -> str | None:
         support = self.scene.support_height_m
-        if self.sim.trunk_position()[2] < support + self.config.min_trunk_clearance:
+        if measured["position"][2] < support + self.config.min_trunk_clearance:
             return "trunk_low"
-        if self.sim.trunk_touches_scene():
+        if measured["trunk_contact"]:
             return "trunk_contact"
         if abs(measured["rpy"][0]) > self.config.max_roll:
             return "roll_limit"
-        if self.on_path and self.sim.foot_positions_world()[:, 2].min() < support - _BEAM_DROP_M:
+        if self.on_path and min(f[2] for f in measured["feet"]) < support - _BEAM_DROP_M:
             return "left_beam"
         return None
 
     def _info(self, measured: dict[str, Any], thrust_command: np.ndarray,
               terms: dict[str, float] | None = None, x_velocity: float = 0.0) -> dict[str, Any]:
         metrics = measured["cone"]
-        position = self.sim.trunk_position()
-        info: dict[str, Any] = {
-            f"reward_{name}": (0.0 if terms is None else terms[name]) for name in REWARD_TERMS}
+        position = measured["position"]
+        if terms is None:
+            info: dict[str, Any] = dict.fromkeys(_REWARD_KEYS, 0.0)
+        else:
+            info = {key: terms[name] for key, name in zip(_REWARD_KEYS, REWARD_TERMS)}
         info.update(
             cost=float(metrics.violation.sum()),
-            x_position=float(position[0]),
-            y_position=float(position[1]),
+            x_position=position[0],
+            y_position=position[1],
             x_velocity=float(x_velocity),
             roll=float(measured["rpy"][0]),
             roll_error=measured["roll_error"],
             cone_utilisation=metrics.utilisation.copy(),
             foot_slip=metrics.slip_speed.copy(),
             foot_normal_force=measured["normal"].copy(),
-            thrust=self.sim.thrust(),
+            thrust=measured["thrust"].copy(),
             thrust_command=np.asarray(thrust_command, dtype=np.float64).copy(),
             gait_phase=self.pipeline.phase,
             stance=self.pipeline.stance.copy(),

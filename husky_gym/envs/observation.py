@@ -69,8 +69,15 @@ class ObservationLayout:
         return np.concatenate([np.asarray(parts[g.name], dtype=np.float64).ravel()
                                for g in self.groups])
 
+    def pack(self, parts: tuple) -> np.ndarray:
+        """``assemble`` for the groups' values already in layout order, each a float array or a
+        sequence of floats (bools count as 0/1): one concatenation, no per-group conversion.
+        The env's per-step path; sizes are not checked here."""
+        return np.concatenate(parts, dtype=np.float64)
+
     def clip(self, observation: np.ndarray) -> np.ndarray:
-        return np.clip(observation, self.low, self.high)
+        # np.minimum/np.maximum: np.clip's result (NaN included) at a third of the call cost.
+        return np.minimum(np.maximum(observation, self.low), self.high)
 
     def group(self, observation: np.ndarray, name: str) -> np.ndarray:
         return observation[..., self.slices[name]]

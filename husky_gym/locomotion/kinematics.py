@@ -416,6 +416,14 @@ class LegKinematics:
         if peak > _HUGE:
             row_peak = np.abs(pa).max(axis=-1, keepdims=True)
             pa = pa * np.where(row_peak > _HUGE, _HUGE / np.maximum(row_peak, _HUGE), 1.0)
+        return self._inverse(pa)
+
+    def inverse_unchecked(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """:meth:`inverse` without validation, for a finite float array (..., 3) whose
+        coordinates are below 1e100 m (the leg pipeline's targets); the same result."""
+        return self._inverse(p)
+
+    def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
         x, y, z = pa[..., 0], pa[..., 1], pa[..., 2]
         if self._hf_mid == 0.0:
             u, v = -z, y

@@ -279,8 +279,13 @@ class RateLimiter:
             raise ValueError(
                 f"q_target must have the joint shape {self._prev.shape}, got {target.shape}"
             )
-        prev = self._prev
-        cmd = np.minimum(np.maximum(target, prev - self._step), prev + self._step)
+        return self.limit_unchecked(target)
+
+    def limit_unchecked(self, q_target: FloatArray) -> FloatArray:
+        """``self(q_target)`` without validation, for a finite float array of the joint shape
+        after :meth:`reset` (the leg pipeline's IK output); the same result."""
+        prev, step = self._prev, self._step
+        cmd = np.minimum(np.maximum(q_target, prev - step), prev + step)  # type: ignore[operator]
         np.minimum(np.maximum(cmd, self._lo_b, out=cmd), self._hi_b, out=cmd)
         self._prev = cmd
         return cmd.copy()

@@ -75,32 +75,41 @@ class PathPlacement:
     def reset(self) -> None:
         self._heading: float | None = None
         self.offset = np.zeros(4)
-        self._lift_offset = np.zeros(4)
-        self._was_stance = np.ones(4, dtype=bool)
+        self._lift_offset = [0.0] * 4
+        self._was_stance = [True] * 4
+        self._lift_phase = np.asarray(self.table.phase, dtype=float).tolist()
 
     def update(self, timing: GaitTiming, lateral_offset_m: float,
                heading_rad: float) -> np.ndarray:
+        # Four feet: the per-foot arithmetic runs on floats (numpy's per-call cost dwarfs it);
+        # the smoothstep stays in numpy, whose power rounds differently from Python's.
         if self._heading is None:
             self._heading = heading_rad
         self._heading += (heading_rad - self._heading) * self._smoothing
         heading_rad = self._heading
-        stance = np.asarray(timing.stance)
-        lifted = self._was_stance & ~stance
-        self._lift_offset[lifted] = self.offset[lifted]
-        self._was_stance = stance.copy()
-        if timing.done or stance.all():
+        stance = np.asarray(timing.stance).tolist()
+        offset, lift = self.offset.tolist(), self._lift_offset
+        for i, (was, now) in enumerate(zip(self._was_stance, stance)):
+            if was and not now:
+                lift[i] = offset[i]
+        self._was_stance = stance
+        if timing.done or all(stance):
             return self.offset.copy()
         if timing.block < 0:  # half steps: one swing over the whole half step
-            progress = np.full(4, timing.s)
+            progress = [timing.s] * 4
         else:
-            since_lift = (timing.phase - np.asarray(self.table.phase)) % 1.0
-            progress = np.clip(since_lift / (1.0 - self.table.duty), 0.0, 1.0)
-        target = (-self.gain * lateral_offset_m
-                  + self.heading_gain * self.landing_x * math.tan(heading_rad))
-        swing = ~stance
-        blend = _smoothstep(progress[swing])
-        self.offset[swing] = self._lift_offset[swing] + (target[swing]
-                                                         - self._lift_offset[swing]) * blend
+            width = 1.0 - self.table.duty
+            progress = [min(max(((timing.phase - lift_phase) % 1.0) / width, 0.0), 1.0)
+                        for lift_phase in self._lift_phase]
+        lateral = -self.gain * lateral_offset_m
+        tan_heading = math.tan(heading_rad)
+        landing_x = self.landing_x.tolist()
+        swing = [i for i, on_ground in enumerate(stance) if not on_ground]
+        blend = _smoothstep(np.array([progress[i] for i in swing])).tolist()
+        for i, b in zip(swing, blend):
+            target = lateral + self.heading_gain * landing_x[i] * tan_heading
+            offset[i] = lift[i] + (target - lift[i]) * b
+        self.offset = np.array(offset)
         return self.offset.copy()
 
 
@@ -138,14 +147,29 @@ class LegPipeline:
         centre line, ``path_offset_m`` and ``path_heading_rad`` are the trunk's lateral offset
         from the path's centre line and its heading relative to the path.
         """
+        return self._step(residual_m, path_offset_m, path_heading_rad, checked=True)
+
+    def step_unchecked(self, residual_m: np.ndarray | None, path_offset_m: float,
+                       path_heading_rad: float) -> np.ndarray:
+        """:meth:`step` without input validation in IK and the rate limiter, for callers whose
+        inputs are finite by construction: a (4, 3) float residual of at most metres (the env
+        clips its actions) and finite path measurements. The same result."""
+        return self._step(residual_m, path_offset_m, path_heading_rad, checked=False)
+
+    def _step(self, residual_m: np.ndarray | None, path_offset_m: float,
+              path_heading_rad: float, checked: bool) -> np.ndarray:
         targets, self.timing = self.scheduler.step(self.control_dt)
         if self.placement is not None:
             targets[:, 1] += self.placement.update(self.timing, path_offset_m, path_heading_rad)
         if residual_m is not None:
             targets = targets + residual_m
         self.foot_targets = targets
-        q, self.reachable = self.kinematics.inverse(targets)
-        self.command = self.limiter(q).ravel()
+        if checked:
+            q, self.reachable = self.kinematics.inverse(targets)
+            self.command = self.limiter(q).ravel()
+        else:
+            q, self.reachable = self.kinematics.inverse_unchecked(targets)
+            self.command = self.limiter.limit_unchecked(q).ravel()
         return self.command.copy()
 
     @property

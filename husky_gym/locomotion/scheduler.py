@@ -361,6 +361,10 @@ class GaitScheduler:
             # Between these times every foot is on the line: no blend to compute.
             self._all_on_line = (float(self._line_windows[:, 1].max()),
                                  float(self._line_windows[:, 2].min()))
+            # Both ramps of every foot side by side, so a tick's weight takes one pass.
+            w = self._line_windows
+            self._ramp_start = np.concatenate([w[:, 0], w[:, 2]])
+            self._ramp_length = np.concatenate([w[:, 1] - w[:, 0], w[:, 3] - w[:, 2]])
 
     def _first_and_last_swings(self) -> FloatArray:
         """(4, 4) per foot: start and end of its first swing, start and end of its last [s]."""
@@ -402,6 +406,12 @@ class GaitScheduler:
         weight = 1.0 - on_line + off_line
         rate = -d_on / (w[:, 1] - w[:, 0]) + d_off / (w[:, 3] - w[:, 2])
         return weight, rate
+
+    def _line_weight(self, t: float) -> FloatArray:
+        """``_line_blend(t)[0]`` alone, both ramps in one array: what a tick's targets need."""
+        x = np.minimum(np.maximum((t - self._ramp_start) / self._ramp_length, 0.0), 1.0)
+        ramp = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+        return 1.0 - ramp[:N_LEGS] + ramp[N_LEGS:]
 
     # ----------------------------------------------------------------------------------------
     @property
@@ -502,7 +512,7 @@ class GaitScheduler:
             return self._neutral.copy(), timing
         targets = (self._pos[piece] @ self._powers(s)).reshape(N_LEGS, 3)
         if self._line_shift is not None and not self._on_line(t):
-            targets[:, 1] += self._line_shift * self._line_blend(t)[0]
+            targets[:, 1] += self._line_shift * self._line_weight(t)
         return targets, timing
 
     def velocities_at(self, t: float) -> FloatArray:

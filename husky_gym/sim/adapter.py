@@ -1,9 +1,10 @@
 """``HuskySim``: the only code that reads or writes MjData, always through names.
 
 Ids and index arrays are resolved once at construction; per-step getters are vectorised numpy
-reads. Frames: "world" is MuJoCo's world frame, "body" the trunk frame (x forward, y left, z up).
-Leg-ordered arrays follow ``names.LEGS`` (FR, FL, BR, BL); joint arrays are leg-major with
-HF, HS, knee per leg.
+reads, except where a handful of values makes plain Python cheaper (the contact scan). Frames:
+"world" is MuJoCo's world frame, "body" the trunk frame (x forward, y left, z up). Leg-ordered
+arrays follow ``names.LEGS`` (FR, FL, BR, BL); joint arrays are leg-major with HF, HS, knee
+per leg.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
 
 def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad; ZYX convention, extrinsic XYZ) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = quat
+    w, x, y, z = quat.tolist() if isinstance(quat, np.ndarray) else quat
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -66,6 +67,16 @@ class HuskySim:
         self._robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
         body_ids = {self.trunk_id, _id(model, obj.mjOBJ_BODY, names.PROPULSION_BODY)}
         self._trunk_geom = np.isin(model.geom_bodyid, list(body_ids))
+        # The contact scan runs every step over a handful of contacts: plain lists index faster
+        # than numpy there.
+        self._geom_foot_list = self._foot_of_geom.tolist()
+        self._geom_robot_list = self._robot_geom.tolist()
+        self._geom_trunk_list = self._trunk_geom.tolist()
+        self._foot_site_list = self._foot_sites.tolist()
+        self._foot_vel = np.empty((len(names.LEGS), 6))
+        w = mujoco.mjtWarning
+        self._bad_warnings = (int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL),
+                              int(w.mjWARN_BADQACC))
         self.max_thrust_n = model.actuator_ctrlrange[self._thrusters, 1].copy()
         self.joint_lower = model.jnt_range[joints, 0].copy()
         self.joint_upper = model.jnt_range[joints, 1].copy()
@@ -104,10 +115,10 @@ class HuskySim:
     def diverged(self) -> bool:
         """True when the state is not finite or MuJoCo flagged an unstable step (it then resets
         the data itself, which would otherwise hide the blow-up)."""
-        w = mujoco.mjtWarning
-        bad = sum(self.data.warning[k].number
-                  for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC))
-        return bad > 0 or not self.state_is_finite()
+        number = self.data.warning.number
+        if any(number[k] for k in self._bad_warnings):
+            return True
+        return not self.state_is_finite()
 
     def state_is_finite(self) -> bool:
         d = self.data
@@ -129,7 +140,8 @@ class HuskySim:
 
     def trunk_rpy(self) -> np.ndarray:
         """Roll, pitch, yaw of the trunk, rad."""
-        return quat_to_rpy(self.trunk_quat())
+        a = self._root_qpos
+        return quat_to_rpy(self.data.qpos[a + 3:a + 7])
 
     def trunk_linvel_world(self) -> np.ndarray:
         """Velocity of the trunk frame origin in the world frame, m/s."""
@@ -137,7 +149,8 @@ class HuskySim:
 
     def trunk_linvel_body(self) -> np.ndarray:
         """Velocity of the trunk frame origin expressed in the trunk frame, m/s."""
-        return self.trunk_rotation().T @ self.trunk_linvel_world()
+        d, dof = self.data, self._root_dof
+        return d.xmat[self.trunk_id].reshape(3, 3).T @ d.qvel[dof:dof + 3]
 
     def trunk_angvel_body(self) -> np.ndarray:
         """Angular velocity in the trunk frame (what a gyro reads), rad/s."""
@@ -145,7 +158,8 @@ class HuskySim:
 
     def gravity_body(self) -> np.ndarray:
         """Unit gravity direction in the trunk frame."""
-        return self.trunk_rotation().T @ np.array([0.0, 0.0, -1.0])
+        # R^T (0, 0, -1) is minus R's last row; 0 - r keeps the zeros' sign as the product had.
+        return 0.0 - self.data.xmat[self.trunk_id, 6:9]
 
     def com_position(self) -> np.ndarray:
         """The whole robot's centre of mass in the world, m."""
@@ -184,7 +198,9 @@ class HuskySim:
     # -- thrusters
     def set_thrust(self, thrust_n: np.ndarray) -> None:
         """Commanded thrust per EDF (N, leg order), clipped to [0, max]; the lag acts on it."""
-        self.data.ctrl[self._thrusters] = np.clip(thrust_n, 0.0, self.max_thrust_n)
+        # np.minimum/np.maximum: np.clip's result at a third of the call overhead.
+        self.data.ctrl[self._thrusters] = np.minimum(np.maximum(thrust_n, 0.0),
+                                                     self.max_thrust_n)
 
     def thrust_command(self) -> np.ndarray:
         return self.data.ctrl[self._thrusters].copy()
@@ -212,37 +228,18 @@ class HuskySim:
 
     def foot_velocities_world(self) -> np.ndarray:
         """(4, 3) foot centre velocities in the world frame, m/s."""
-        out = np.empty((4, 3))
-        vel = np.empty(6)
-        for i, site in enumerate(self._foot_sites):
-            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, site,
-                                     vel, 0)
-            out[i] = vel[3:]
-        return out
+        m, d, vel, site_type = self.model, self.data, self._foot_vel, mujoco.mjtObj.mjOBJ_SITE
+        for i, site in enumerate(self._foot_site_list):
+            mujoco.mj_objectVelocity(m, d, site_type, site, vel[i], 0)
+        return vel[:, 3:].copy()
 
     def foot_contact_forces(self) -> tuple[np.ndarray, np.ndarray]:
         """Per foot (4,): total normal force and magnitude of total tangential force, N.
 
         Only contacts between a foot and the scene (ground, beam) count.
         """
-        normal, tangential = np.zeros(4), np.zeros((4, 3))
-        d = self.data
-        ncon = d.ncon
-        if ncon:
-            geoms = d.contact.geom[:ncon]
-            foot = np.maximum(self._foot_of_geom[geoms[:, 0]], self._foot_of_geom[geoms[:, 1]])
-            scene = ~self._robot_geom[geoms].all(axis=1)
-            keep = np.flatnonzero((foot >= 0) & scene & (d.contact.efc_address[:ncon] >= 0))
-            if keep.size:
-                adr = d.contact.efc_address[keep]
-                # Elliptic cones: the contact's first efc rows are its force in the contact
-                # frame (normal, tangent 1, tangent 2).
-                f = d.efc_force[adr[:, None] + np.arange(3)]
-                frame = d.contact.frame[keep].reshape(-1, 3, 3)
-                t_world = f[:, 1:2] * frame[:, 1] + f[:, 2:3] * frame[:, 2]
-                np.add.at(normal, foot[keep], f[:, 0])
-                np.add.at(tangential, foot[keep], t_world)
-        return normal, np.linalg.norm(tangential, axis=1)
+        normal, tangential, _ = self.scan_contacts()
+        return normal, tangential
 
     def trunk_touches_scene(self) -> bool:
         """True when the trunk or propulsion unit touches the ground or the beam (a fall)."""
@@ -253,6 +250,45 @@ class HuskySim:
         trunk = self._trunk_geom[geoms].any(axis=1)
         scene = ~self._robot_geom[geoms].all(axis=1)
         return bool((trunk & scene).any())
+
+    def scan_contacts(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """One pass over the contacts: ``foot_contact_forces()`` and ``trunk_touches_scene()``.
+
+        A plain loop: there are a handful of contacts, and numpy's per-call cost on arrays
+        that small is several times the arithmetic. Sums run in contact order, as before.
+        """
+        d = self.data
+        ncon = d.ncon
+        normal = [0.0, 0.0, 0.0, 0.0]
+        tx, ty, tz = [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
+        touches = False
+        if ncon:
+            con = d.contact
+            foot_of, robot, trunk = self._geom_foot_list, self._geom_robot_list, \
+                self._geom_trunk_list
+            kept = []
+            for i, ((g0, g1), adr) in enumerate(zip(con.geom[:ncon].tolist(),
+                                                    con.efc_address[:ncon].tolist())):
+                if robot[g0] and robot[g1]:
+                    continue  # self-contact
+                if trunk[g0] or trunk[g1]:
+                    touches = True
+                foot = max(foot_of[g0], foot_of[g1])
+                if foot >= 0 and adr >= 0:
+                    kept.append((i, foot, adr))
+            if kept:
+                efc, frames = d.efc_force, con.frame
+                for i, foot, adr in kept:
+                    # Elliptic cones: the contact's first efc rows are its force in the contact
+                    # frame (normal, tangent 1, tangent 2); frame rows 2 and 3 are the tangents.
+                    fn, f1, f2 = efc[adr:adr + 3].tolist()
+                    _, _, _, a0, a1, a2, b0, b1, b2 = frames[i].tolist()
+                    normal[foot] += fn
+                    tx[foot] += f1 * a0 + f2 * b0
+                    ty[foot] += f1 * a1 + f2 * b1
+                    tz[foot] += f1 * a2 + f2 * b2
+        tangential = [math.sqrt(x * x + y * y + z * z) for x, y, z in zip(tx, ty, tz)]
+        return np.array(normal), np.array(tangential), touches
 
     def self_contact_count(self) -> int:
         """Contacts between two parts of the robot (leg-leg, leg-trunk)."""

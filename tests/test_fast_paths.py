@@ -1,0 +1,242 @@
+"""The per-step fast paths give the validated (or former vectorised) results to the bit."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from husky_gym.dynamics.allocation import DEFAULT_PRIORITY, ThrusterAllocation
+from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics, cone_metrics_unchecked
+from husky_gym.envs.observation import ObservationLayout, observation_groups
+from husky_gym.locomotion.gaits import gait
+from husky_gym.locomotion.pipeline import LegPipeline, _smoothstep
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import FootParams, RobotParams, SceneParams, ThrusterParams
+from husky_gym.sim import HuskySim
+
+ROBOT = RobotParams()
+DT = 0.01
+
+
+def _same(a, b) -> bool:
+    return np.asarray(a).dtype == np.asarray(b).dtype and np.array_equal(a, b)
+
+
+# -- allocation --------------------------------------------------------------------------------
+
+def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
+    """The enumeration as first written: every pattern, residual inf outside the box."""
+    p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1, *_ = \
+        alloc._tables(DEFAULT_PRIORITY)
+    fmax = alloc.max_thrust_n
+    big = float(np.abs(w).max())
+    if big > 1e12:
+        w = w * (1e12 / big)
+    pw = p * w
+    c = min(max(float(equal_dir @ pw) / equal_norm2, 0.0), fmax)
+    lo, hi = -alloc._box_tol, fmax + alloc._box_tol
+    cand = base0 + c * base1 + (gain @ pw).reshape(-1, 4)
+    inside = (cand.min(axis=1) >= lo) & (cand.max(axis=1) <= hi)
+    np.clip(cand, 0.0, fmax, out=cand)
+    r = cand @ weighted_b.T - pw
+    resid = np.sqrt(np.einsum("ij,ij->i", r, r))
+    resid[~inside] = np.inf
+    scale = float(np.sqrt(pw @ pw)) + box_scale
+    ties = resid <= resid.min() + 1e-12 * max(scale, 1.0)
+    d = cand - c
+    spread = np.einsum("ij,ij->i", d, d)
+    return cand[np.argmin(np.where(ties, spread, np.inf))]
+
+
+@pytest.mark.parametrize("tilt", [0.0, 20.0])
+def test_unchecked_allocation_is_the_validated_one_and_the_full_enumeration(tilt: float) -> None:
+    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt))
+    rng = np.random.default_rng(0)
+    wrenches = rng.uniform(-1, 1, (400, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0]
+    wrenches[:50] *= 0.1  # mostly inside the box
+    wrenches[50] = [1e300, 1e299, 0.0]
+    for w in wrenches:
+        fast = alloc.allocate_unchecked(w.copy())
+        assert _same(fast, alloc.allocate(w))
+        assert _same(fast, _enumerated(alloc, w))
+
+
+# -- friction ----------------------------------------------------------------------------------
+
+def test_unchecked_cone_metrics_match_the_validated_and_vectorised_forms() -> None:
+    rng = np.random.default_rng(1)
+    params = ConeMetricParams()
+    for _ in range(300):
+        normal = rng.uniform(-1, 20, 4) * (rng.random(4) < 0.8)
+        tangential = rng.uniform(0, 12, 4)
+        v = rng.normal(0, 0.05, (4, 3))
+        for mu in (0.6, rng.uniform(0.3, 1.0, 4)):
+            fast = cone_metrics_unchecked(normal, tangential, v, mu, params)
+            checked = cone_metrics(normal, tangential, v, mu, params)
+            # The former vectorised formulas.
+            contact = normal >= params.min_normal_n
+            u = np.where(contact, tangential / (mu * np.where(contact, normal, 1.0)), 0.0)
+            slip = np.where(contact, np.hypot(v[:, 0], v[:, 1]), 0.0)
+            ramp = (u - params.utilisation_margin) / (1.0 - params.utilisation_margin)
+            cost = np.minimum(np.maximum(ramp, 0.0), 1.0) + np.minimum(
+                slip / params.slip_speed_ref_mps, 1.0)
+            violation = contact & ((u >= params.violation_utilisation)
+                                   | (slip >= params.violation_slip_mps))
+            for a, b, c in zip(fast, checked, (contact, u, slip, cost, violation), strict=True):
+                assert _same(a, b) and _same(a, c)
+
+
+# -- leg pipeline ------------------------------------------------------------------------------
+
+def test_unchecked_ik_and_rate_limit_match_the_validated_ones() -> None:
+    pipeline = LegPipeline(gait("trot"), ROBOT, DT, 2.0)
+    kin, limiter = pipeline.kinematics, pipeline.limiter
+    rng = np.random.default_rng(2)
+    for scale in (0.05, 0.3, 1.0):  # reachable, some out of reach, mostly out of reach
+        for _ in range(100):
+            p = np.array([0.0, 0.0, -0.45]) + rng.normal(0, scale, (4, 3))
+            q, ok = kin.inverse(p)
+            q_fast, ok_fast = kin.inverse_unchecked(p)
+            assert _same(q, q_fast) and _same(ok, ok_fast)
+    limiter.reset(np.zeros((4, 3)))
+    twin = pipeline.limiter.__class__(DT, limiter.max_rate, limiter.lower, limiter.upper,
+                                      q0=np.zeros((4, 3)))
+    for _ in range(50):
+        target = rng.normal(0, 1.0, (4, 3))
+        assert _same(limiter(target), twin.limit_unchecked(target))
+
+
+@pytest.mark.parametrize("name", ["trot", "walk", "narrow_trot"])
+def test_unchecked_pipeline_step_is_the_checked_one(name: str) -> None:
+    a = LegPipeline(gait(name), ROBOT, DT, 3.0)
+    b = LegPipeline(gait(name), ROBOT, DT, 3.0)
+    a.reset()
+    b.reset()
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        residual = None if k % 3 == 0 else rng.uniform(-0.05, 0.05, (4, 3))
+        offset, heading = rng.normal(0, 0.02), rng.normal(0, 0.05)
+        assert _same(a.step(residual, offset, heading), b.step_unchecked(residual, offset, heading))
+        assert _same(a.reachable, b.reachable) and _same(a.foot_targets, b.foot_targets)
+
+
+def test_line_weight_is_the_blend_weight() -> None:
+    scheduler = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0).scheduler
+    for t in np.linspace(0.0, scheduler.duration_s + 0.1, 2001):
+        assert _same(scheduler._line_weight(float(t)), scheduler._line_blend(float(t))[0])
+
+
+def test_path_placement_matches_the_vectorised_update() -> None:
+    """The float loop against the update as first written in numpy."""
+    pipeline = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0)
+    placement, table = pipeline.placement, gait("narrow_trot")
+    pipeline.reset()
+    ref_heading, offset, lift, was = None, np.zeros(4), np.zeros(4), np.ones(4, dtype=bool)
+    rng = np.random.default_rng(4)
+    for _ in range(350):
+        lateral, heading = rng.normal(0, 0.02), rng.normal(0, 0.05)
+        got = pipeline.step(None, lateral, heading)
+        del got
+        timing = pipeline.timing
+        ref_heading = heading if ref_heading is None else ref_heading
+        ref_heading += (heading - ref_heading) * placement._smoothing
+        stance = np.asarray(timing.stance)
+        lifted = was & ~stance
+        lift[lifted] = offset[lifted]
+        was = stance.copy()
+        if not (timing.done or stance.all()):
+            if timing.block < 0:
+                progress = np.full(4, timing.s)
+            else:
+                since = (timing.phase - np.asarray(table.phase)) % 1.0
+                progress = np.clip(since / (1.0 - table.duty), 0.0, 1.0)
+            target = (-placement.gain * lateral
+                      + placement.heading_gain * placement.landing_x * math.tan(ref_heading))
+            swing = ~stance
+            offset[swing] = lift[swing] + (target[swing] - lift[swing]) * _smoothstep(
+                progress[swing])
+        assert _same(placement.offset, offset)
+
+
+# -- observation -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("on_path", [False, True])
+def test_pack_is_assemble(on_path: bool) -> None:
+    layout = ObservationLayout(observation_groups(15, on_path))
+    rng = np.random.default_rng(5)
+    parts = {g.name: rng.normal(size=g.size) for g in layout.groups}
+    parts["foot_contacts"] = rng.random(4) < 0.5
+    parts["gait_phase"] = (0.3, 0.7)
+    ordered = tuple(parts[g.name] for g in layout.groups)
+    packed = layout.pack(ordered)
+    expected = layout.assemble({**parts, "foot_contacts": parts["foot_contacts"].astype(float)})
+    assert _same(packed, expected)
+    wide = packed * 100.0
+    assert _same(layout.clip(wide), np.clip(wide, layout.low, layout.high))
+
+
+# -- sim adapter -------------------------------------------------------------------------------
+
+def _contacts_vectorised(sim: HuskySim):
+    """foot_contact_forces and trunk_touches_scene as first written, with numpy."""
+    normal, tangential = np.zeros(4), np.zeros((4, 3))
+    d = sim.data
+    ncon = d.ncon
+    touches = False
+    if ncon:
+        geoms = d.contact.geom[:ncon]
+        foot = np.maximum(sim._foot_of_geom[geoms[:, 0]], sim._foot_of_geom[geoms[:, 1]])
+        scene = ~sim._robot_geom[geoms].all(axis=1)
+        touches = bool((sim._trunk_geom[geoms].any(axis=1) & scene).any())
+        keep = np.flatnonzero((foot >= 0) & scene & (d.contact.efc_address[:ncon] >= 0))
+        if keep.size:
+            adr = d.contact.efc_address[keep]
+            f = d.efc_force[adr[:, None] + np.arange(3)]
+            frame = d.contact.frame[keep].reshape(-1, 3, 3)
+            t_world = f[:, 1:2] * frame[:, 1] + f[:, 2:3] * frame[:, 2]
+            np.add.at(normal, foot[keep], f[:, 0])
+            np.add.at(tangential, foot[keep], t_world)
+    return normal, np.linalg.norm(tangential, axis=1), touches
+
+
+@pytest.mark.parametrize("feet,scene", [("point", "flat"), ("cross", "beam")])
+def test_sim_readings_match_their_vectorised_forms(feet: str, scene: str) -> None:
+    sim = HuskySim(build_model(RobotParams(foot=FootParams(kind=feet)), SceneParams(name=scene)))
+    sim.reset()
+    rng = np.random.default_rng(6)
+    touched = False
+    for k in range(600):
+        sim.set_joint_targets(sim.joint_positions() + rng.normal(0, 0.3, 12))
+        sim.set_thrust(rng.uniform(0, 12, 4))
+        if k % 150 == 100:
+            sim.data.qvel[:6] += rng.normal(0, 2.0, 6)  # knock it over now and then
+        sim.step(5)
+        normal, tangential, touches = sim.scan_contacts()
+        ref = _contacts_vectorised(sim)
+        assert _same(normal, ref[0]) and _same(tangential, ref[1]) and touches == ref[2]
+        assert touches == sim.trunk_touches_scene()
+        touched |= touches
+        rotation = sim.trunk_rotation()
+        assert np.array_equal(sim.gravity_body(), rotation.T @ np.array([0.0, 0.0, -1.0]))
+        assert _same(sim.trunk_linvel_body(), rotation.T @ sim.trunk_linvel_world())
+        vel = np.empty(6)
+        for i, site in enumerate(sim._foot_sites):
+            mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
+            assert _same(sim.foot_velocities_world()[i], vel[3:])
+    assert touched  # the scan saw trunk contacts too
+
+
+def test_divergence_check_reads_warnings_and_non_finite_state() -> None:
+    sim = HuskySim(build_model(ROBOT, "flat"))
+    sim.reset()
+    assert sim.state_is_finite() and not sim.diverged()
+    sim.data.qvel[:] = 1e12  # MuJoCo flags it (and resets) in the next step
+    sim.step(1)
+    assert sim.diverged()
+    for field, value in (("qpos", np.inf), ("qvel", -np.inf), ("act", np.nan)):
+        sim.reset()
+        getattr(sim.data, field)[0] = value
+        assert not sim.state_is_finite() and sim.diverged()
