@@ -19,23 +19,14 @@ import time
 import gymnasium as gym
 import mujoco
 import numpy as np
+from mj_step_rate import steps_per_second  # this folder: the same bare-step timing
 
 import husky_gym  # noqa: F401
 from husky_gym.envs import ENV_IDS
 
 
 def _bare_step_s(model: mujoco.MjModel, steps: int, repeats: int) -> float:
-    data = mujoco.MjData(model)
-    samples = []
-    for _ in range(repeats):
-        if model.nkey:
-            mujoco.mj_resetDataKeyframe(model, data, 0)
-        else:
-            mujoco.mj_resetData(model, data)
-        start = time.perf_counter()
-        mujoco.mj_step(model, data, nstep=steps)
-        samples.append((time.perf_counter() - start) / steps)
-    return statistics.median(samples)
+    return 1.0 / steps_per_second(model, steps, repeats)
 
 
 def _env_step_s(env: gym.Env, steps: int, repeats: int, seed: int = 0) -> float:

@@ -10,10 +10,22 @@ import numpy as np
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
 
 
-def _husky(env: gym.Env) -> Any:
+def husky_thrust_env(env: gym.Env, policy: str) -> Any:
+    """The Husky env under ``env`` if a thrust controller can act on it, else a clear error.
+
+    A thrust policy is the whole thrust controller: it needs the wrench in the action and no
+    controller of the env's own underneath.
+    """
     base = env.unwrapped
-    if not hasattr(base, "allocation") or not hasattr(base, "layout"):
+    if not all(hasattr(base, a) for a in ("allocation", "layout", "config")):
         raise ValueError(f"expected a Husky environment, got {type(base).__name__}")
+    cfg = base.config
+    if not cfg.uses_wrench:
+        raise ValueError(f"the {policy} policy acts on the thrust wrench; the env's action_mode "
+                         f"is {cfg.action_mode!r} (use 'wrench' or 'wrench+residual')")
+    if cfg.base_thrust != "none":
+        raise ValueError(f"the {policy} policy needs base_thrust='none' (the env would add its "
+                         f"own controller on top), got {cfg.base_thrust!r}")
     return base
 
 
@@ -42,14 +54,8 @@ class RollPIDPolicy:
     name = "pid"
 
     def __init__(self, env: gym.Env, gains: RollPIDGains | None = None) -> None:
-        husky = _husky(env)
+        husky = husky_thrust_env(env, self.name)
         cfg = husky.config
-        if not cfg.uses_wrench:
-            raise ValueError(f"the pid policy acts on the thrust wrench; the env's action_mode "
-                             f"is {cfg.action_mode!r} (use 'wrench' or 'wrench+residual')")
-        if cfg.base_thrust != "none":
-            raise ValueError("the pid policy needs base_thrust='none' (the env would add its own "
-                             f"controller on top), got {cfg.base_thrust!r}")
         self.pid = RollPID(gains or RollPIDGains(), husky.max_thrust, husky.dt)
         self.allocation = husky.allocation
         self.base_wrench = husky.allocation.wrench(np.full(4, cfg.bias_thrust))

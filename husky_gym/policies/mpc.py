@@ -76,6 +76,7 @@ import numpy as np
 from husky_gym.control.linearize import discretize_euler, discretize_zoh, linearize_attitude
 from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams
 from husky_gym.dynamics.hrom import GRAVITY_MPS2, HROM, HROMOptions
+from husky_gym.policies.baselines import husky_thrust_env
 
 INPUT_SPACES = ("edf", "wrench")
 DISCRETIZATIONS = ("zoh", "euler")
@@ -121,14 +122,6 @@ def riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray,
                      "with these inputs and weights?")
 
 
-def _husky(env: gym.Env) -> Any:
-    base = env.unwrapped
-    if not hasattr(base, "allocation") or not hasattr(base, "layout") \
-            or not hasattr(base, "config"):
-        raise ValueError(f"expected a Husky environment, got {type(base).__name__}")
-    return base
-
-
 def _square(parameter: str, w: tuple, size: int) -> np.ndarray:
     m = np.array(w, dtype=float)
     m = np.diag(m) if m.ndim == 1 else m
@@ -172,14 +165,8 @@ class MPCPolicy:
     def __init__(self, env: gym.Env, params: MPCParams | None = None, *, inputs: str = "edf",
                  pendulum: bool = True, model_lag: bool = True,
                  discretization: str = "zoh") -> None:
-        husky = _husky(env)
+        husky = husky_thrust_env(env, self.name)
         cfg = husky.config
-        if not cfg.uses_wrench:
-            raise ValueError(f"the mpc policy acts on the thrust wrench; the env's action_mode "
-                             f"is {cfg.action_mode!r} (use 'wrench' or 'wrench+residual')")
-        if cfg.base_thrust != "none":
-            raise ValueError("the mpc policy needs base_thrust='none' (the env would add its own "
-                             f"controller on top), got {cfg.base_thrust!r}")
         if inputs not in INPUT_SPACES:
             raise ValueError(f"inputs must be one of {INPUT_SPACES}, got {inputs!r}")
         if discretization not in DISCRETIZATIONS:
