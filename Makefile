@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 
 # The main job: the thesis' gait with the roll PID on both scenes, then PPO trained on the narrow
 # path (about 15 minutes on 2 cores) and evaluated against the baselines on identical seeds.
-DEMO_STEPS ?= 800000
+DEMO_STEPS ?= 300000
 DEMO_EPISODES ?= 20
 demo: $(STAMP)
 	mkdir -p results

@@ -1,6 +1,9 @@
 # PPO defaults per env id, in RL Zoo's format (python -m rl_zoo3.train --conf-file reads it too).
 # On the beam the agent learns a correction on top of the roll PID (base_thrust: pid): from
 # scratch PPO spends its first hundreds of thousands of steps learning not to fall in roll.
+# Small initial action noise (log_std -2.5) and step size (1e-4): the base is already a
+# working controller, and with log_std -1.5 and 3e-4 the narrow-path agent lost the full
+# episodes it had at 40k steps (evaluation episode length fell from 1000 to about 250).
 HuskyWalk-v0: &husky-ppo
   n_timesteps: !!float 8e5
   policy: 'MlpPolicy'
@@ -11,11 +14,11 @@ HuskyWalk-v0: &husky-ppo
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs: "dict(log_std_init=-1.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
+  policy_kwargs: "dict(log_std_init=-2.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
 
 HuskyNarrowPath-v0:
   <<: *husky-ppo
