@@ -71,6 +71,6 @@ def main(argv: list[str] | None = None) -> None:
             shown = record_showcase(args.policies, spec, seeds[0], out, args.video)
             paths[f"traces {spec.label}"] = shown["traces"]
             for v in shown["videos"]:
-                paths[f"video {v.stem}"] = v
+                paths[f"video {spec.env_id} {v.stem}"] = v
     for what, path in paths.items():
         print(f"wrote {what}: {path}")

@@ -148,6 +148,10 @@ def _worker(task: tuple[str, EnvSpec, list[int]]) -> list[Episode]:
     from husky_gym import policies
 
     name, spec, seeds = task
+    if name not in policies.BASELINES:
+        import torch
+
+        torch.set_num_threads(1)  # one worker per core: torch's own threads would contend
     env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
     policy = policies.make(name, env)
     out = []
@@ -330,7 +334,7 @@ def plot_traces(traces: dict[str, Trace], out_dir: Path, title: str) -> Path:
 
 
 def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: Path,
-                    video: bool, width: int = 480, height: int = 360) -> dict[str, Any]:
+                    video: bool, width: int = 480, height: int = 352) -> dict[str, Any]:
     """One episode per policy with its time series (and frames when ``video``)."""
     import gymnasium as gym
 
