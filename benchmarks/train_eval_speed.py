@@ -1,0 +1,72 @@
+"""PPO training fps on a Husky env against PPO on Ant-v5 in the same run, and evaluate.py's
+wall time with 1 and 2 workers.
+
+    python benchmarks/train_eval_speed.py [--steps 10000] [--episodes 20] [--agent RUN]
+
+Training uses each env's hyperparameters (ours from hyperparams/ppo.yml; Ant with the same
+PPO settings), one env, CPU. The evaluation runs open-loop, pid, mpc (and --agent if given)
+on the same seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+
+import husky_gym  # noqa: F401
+from husky_gym.training import hyperparams as hp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ppo_fps(env_id: str, steps: int) -> float:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    params = hp.load("ppo", "HuskyNarrowPath-v0")
+    kwargs = params.env_kwargs if env_id.startswith("Husky") else {}
+    env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=kwargs))
+    model = PPO(params.policy, env, seed=0, device="cpu", verbose=0,
+                policy_kwargs=params.policy_kwargs, **params.algo_kwargs)
+    model.learn(params.algo_kwargs["n_steps"])  # warm-up: imports, first update
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+def eval_wall_s(policies: list[str], episodes: int, workers: int) -> float:
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, str(ROOT / "evaluate.py"), "--policies", *policies,
+                        "--envs", "HuskyNarrowPath-v0", "--episodes", str(episodes),
+                        "--workers", str(workers), "--out", out, "--no-plots",
+                        "--no-progress-bar"], check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=10_000)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--agent", default=None, help="a run folder to evaluate as well")
+    args = parser.parse_args()
+    assert "Ant-v5" in gym.registry
+    ours = ppo_fps("HuskyNarrowPath-v0", args.steps)
+    ant = ppo_fps("Ant-v5", args.steps)
+    print(f"PPO fps: HuskyNarrowPath-v0 {ours:.0f}, Ant-v5 {ant:.0f}, ratio {ours / ant:.2f}")
+    policies = ["open-loop", "pid", "mpc"] + ([args.agent] if args.agent else [])
+    for workers in (1, 2):
+        wall = eval_wall_s(policies, args.episodes, workers)
+        print(f"evaluate.py {args.episodes} episodes x {len(policies)} policies, "
+              f"{workers} worker(s): {wall:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
