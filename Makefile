@@ -31,11 +31,11 @@ demo: $(STAMP)
 	$(PY) evaluate.py --policies open-loop pid mpc results/demo_runs/ppo/HuskyNarrowPath-v0_1 --envs HuskyNarrowPath-v0 HuskyNarrowPathPush-v0 --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 
 test: $(STAMP)
-	$(PY) -m ruff check husky_gym tests benchmarks
+	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 	$(PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 lint: $(STAMP)
-	$(PY) -m ruff check husky_gym tests benchmarks
+	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 
 clean:
 	rm -rf $(VENV) results *.egg-info
