@@ -279,7 +279,9 @@ class SceneParams:
     name: str = "flat"  # one of SCENES
     beam_width_m: float = 0.1  # [thesis 5.2] narrow path width
     beam_height_m: float = 0.3  # assumed: high enough that a foot that misses it drops
-    beam_length_m: float = 5.5  # 20 s at 0.2 m/s plus margins
+    # 20 s at 0.2 m/s needs 4 m; a learned gait that runs at 0.5 m/s walked off a 5.5 m beam's
+    # end within 10 s, so the beam outlasts any episode at up to 1 m/s.
+    beam_length_m: float = 12.0
     beam_start_x_m: float = -0.75  # the beam starts behind the robot's start position
 
     def __post_init__(self) -> None:
