@@ -11,9 +11,7 @@ import math
 
 import numpy as np
 
-from husky_gym.robot.params import ThrusterParams
-
-STANDARD_GRAVITY = 9.81  # m/s^2
+from husky_gym.robot.params import GRAVITY_MPS2, ThrusterParams
 
 
 def edf_ideal_power_w(thrust_n: np.ndarray, thruster: ThrusterParams) -> float:
@@ -27,4 +25,4 @@ def cost_of_transport(energy_j: float, mass_kg: float, distance_m: float) -> flo
     """Energy per weight per distance (dimensionless); inf when the robot did not advance."""
     if distance_m <= 0.0:
         return math.inf
-    return energy_j / (mass_kg * STANDARD_GRAVITY * distance_m)
+    return energy_j / (mass_kg * GRAVITY_MPS2 * distance_m)

@@ -49,12 +49,11 @@ import numpy as np
 
 from husky_gym.dynamics.allocation import N_THRUSTERS, ThrusterAllocation
 from husky_gym.dynamics.integrators import rk4_step
-from husky_gym.robot.params import RobotParams
+from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, is_finite_number, require
 
 N_FEET = 4
 STATE_SIZE = 18
 INPUT_SIZE = N_THRUSTERS
-GRAVITY_MPS2 = 9.81
 
 # Slices of the flat state.
 POS = slice(0, 3)
@@ -64,15 +63,6 @@ OMEGA = slice(15, 18)
 
 MassModel = Literal["composite", "trunk"]
 MASS_MODELS: tuple[str, ...] = ("composite", "trunk")
-
-
-def _check(condition: bool, parameter: str, allowed: str, value: object) -> None:
-    if not condition:
-        raise ValueError(f"{parameter} must be {allowed}, got {value!r}")
-
-
-def _finite_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value)
 
 
 def _last_dims(parameter: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -221,14 +211,14 @@ class GroundParams:
     def __post_init__(self) -> None:
         for name in ("stiffness_n_per_m", "stribeck_velocity_mps", "regularisation_mps"):
             value = getattr(self, name)
-            _check(_finite_number(value) and value > 0, f"ground.{name}", "a finite number > 0",
+            require(is_finite_number(value) and value > 0, f"ground.{name}", "a finite number > 0",
                    value)
         for name in ("damping_ns_per_m", "static_friction", "coulomb_friction",
                      "viscous_friction_s_per_m"):
             value = getattr(self, name)
-            _check(_finite_number(value) and value >= 0, f"ground.{name}",
+            require(is_finite_number(value) and value >= 0, f"ground.{name}",
                    "a finite number >= 0", value)
-        _check(_finite_number(self.ground_height_m), "ground.ground_height_m", "finite",
+        require(is_finite_number(self.ground_height_m), "ground.ground_height_m", "finite",
                self.ground_height_m)
 
 
@@ -242,9 +232,9 @@ class HROMOptions:
     mass_model: str = "composite"  # one of MASS_MODELS, see MassProperties.from_robot
 
     def __post_init__(self) -> None:
-        _check(_finite_number(self.gravity_mps2) and self.gravity_mps2 >= 0,
+        require(is_finite_number(self.gravity_mps2) and self.gravity_mps2 >= 0,
                "options.gravity_mps2", "a finite number >= 0", self.gravity_mps2)
-        _check(self.mass_model in MASS_MODELS, "options.mass_model", f"one of {MASS_MODELS}",
+        require(self.mass_model in MASS_MODELS, "options.mass_model", f"one of {MASS_MODELS}",
                self.mass_model)
 
 
@@ -271,7 +261,7 @@ class MassProperties:
         one, so the feet's friction levers make the model far stiffer: RK4 then needs steps of
         a few microseconds while standing, against 1e-4 s for the composite model.
         """
-        _check(model in MASS_MODELS, "mass_model", f"one of {MASS_MODELS}", model)
+        require(model in MASS_MODELS, "mass_model", f"one of {MASS_MODELS}", model)
         trunk, thr, leg = robot.trunk, robot.thruster, robot.leg
         if model == "trunk":
             return cls(robot.total_mass_kg, tuple(trunk.com_offset_m),
@@ -447,14 +437,14 @@ class HROM:
     def step(self, x: np.ndarray, u: np.ndarray, feet: Feet, dt: float) -> np.ndarray:
         """(..., 18) state after one RK4 step of ``dt`` s with u and the feet held; R is
         projected back onto SO(3) afterwards."""
-        _check(_finite_number(dt) and dt > 0, "dt", "a finite number > 0 (s)", dt)
+        require(is_finite_number(dt) and dt > 0, "dt", "a finite number > 0 (s)", dt)
         x_next = rk4_step(lambda y: self.f(y, u, feet), np.asarray(x, dtype=float), dt)
         return reorthonormalise(x_next)
 
     def step_wrench(self, x: np.ndarray, wrench_body: np.ndarray, feet: Feet,
                     dt: float) -> np.ndarray:
         """As ``step`` with a body-frame wrench about the CoM instead of EDF forces."""
-        _check(_finite_number(dt) and dt > 0, "dt", "a finite number > 0 (s)", dt)
+        require(is_finite_number(dt) and dt > 0, "dt", "a finite number > 0 (s)", dt)
         x_next = rk4_step(lambda y: self.f_wrench(y, wrench_body, feet),
                           np.asarray(x, dtype=float), dt)
         return reorthonormalise(x_next)

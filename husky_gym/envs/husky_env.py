@@ -23,7 +23,7 @@ from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import LegPipeline
 from husky_gym.robot.model import build_model
-from husky_gym.robot.params import RobotParams, SceneParams, ThrusterParams
+from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, SceneParams, ThrusterParams
 from husky_gym.sim import HuskySim
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; TimeLimit truncates
@@ -209,7 +209,7 @@ class HuskyEnv(gym.Env):
         rope = 0.0
         if cfg.rope_fraction > 0:
             z0 = self.scene.support_height_m + self.robot.stance_height_m
-            weight = self.sim.total_mass_kg * 9.81
+            weight = self.sim.total_mass_kg * GRAVITY_MPS2
             rope = max(0.0, cfg.rope_fraction * weight
                        + cfg.rope_stiffness * (z0 - self.sim.trunk_position()[2]))
         self.sim.apply_trunk_force(np.array([0.0, lateral, rope]))

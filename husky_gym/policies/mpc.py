@@ -75,8 +75,9 @@ import numpy as np
 
 from husky_gym.control.linearize import discretize_euler, discretize_zoh, linearize_attitude
 from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams
-from husky_gym.dynamics.hrom import GRAVITY_MPS2, HROM, HROMOptions
+from husky_gym.dynamics.hrom import HROM, HROMOptions
 from husky_gym.policies.baselines import husky_thrust_env
+from husky_gym.robot.params import GRAVITY_MPS2
 
 INPUT_SPACES = ("edf", "wrench")
 DISCRETIZATIONS = ("zoh", "euler")

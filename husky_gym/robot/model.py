@@ -17,6 +17,7 @@ import numpy as np
 
 from husky_gym.robot import names
 from husky_gym.robot.params import (
+    GRAVITY_MPS2,
     FootParams,
     LegParams,
     RobotParams,
@@ -224,6 +225,7 @@ def build_spec(robot: RobotParams | None = None,
     spec.modelname = f"husky_carbon_{scene.name}"
     spec.compiler.degree = False
     spec.option.timestep = robot.sim.timestep_s
+    spec.option.gravity = [0.0, 0.0, -GRAVITY_MPS2]
     spec.option.integrator = getattr(mujoco.mjtIntegrator,
                                      f"mjINT_{robot.sim.integrator.upper()}")
     # Elliptic cones make |F_t| <= mu F_n exact, which the friction-cone metrics rely on.

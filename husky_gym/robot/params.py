@@ -16,34 +16,39 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+GRAVITY_MPS2 = 9.81  # standard gravity, also MuJoCo's default; the one value the project uses
+
 FootKind = Literal["point", "cross"]
 FOOT_KINDS: tuple[str, ...] = ("point", "cross")
 
 
-def _require(condition: bool, parameter: str, allowed: str, value: object) -> None:
+def require(condition: bool, parameter: str, allowed: str, value: object) -> None:
+    """ValueError naming the parameter and what is allowed, unless ``condition`` holds."""
     if not condition:
         raise ValueError(f"{parameter} must be {allowed}, got {value!r}")
 
 
-def _finite(value: float) -> bool:
+def is_finite_number(value: object) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value)
 
 
+
+
 def _positive(parameter: str, value: float) -> None:
-    _require(_finite(value) and value > 0, parameter, "a finite number > 0", value)
+    require(is_finite_number(value) and value > 0, parameter, "a finite number > 0", value)
 
 
 def _non_negative(parameter: str, value: float) -> None:
-    _require(_finite(value) and value >= 0, parameter, "a finite number >= 0", value)
+    require(is_finite_number(value) and value >= 0, parameter, "a finite number >= 0", value)
 
 
 def _range_deg(parameter: str, value: tuple[float, float], lo: float, hi: float) -> None:
     ok = (
         len(value) == 2
-        and all(_finite(v) for v in value)
+        and all(is_finite_number(v) for v in value)
         and lo <= value[0] < value[1] <= hi
     )
-    _require(ok, parameter, f"a pair (lower, upper) with {lo} <= lower < upper <= {hi}", value)
+    require(ok, parameter, f"a pair (lower, upper) with {lo} <= lower < upper <= {hi}", value)
 
 
 @dataclass(frozen=True)
@@ -91,8 +96,8 @@ class LegParams:
         _range_deg("leg.hs_range_deg", self.hs_range_deg, -180.0, 180.0)
         _range_deg("leg.knee_range_deg", self.knee_range_deg, 0.0, 180.0)
         lo, hi = self.reach_m
-        _require(
-            _finite(self.stance_depth_m) and lo < self.stance_depth_m < hi,
+        require(
+            is_finite_number(self.stance_depth_m) and lo < self.stance_depth_m < hi,
             "leg.stance_depth_m", f"inside the leg's reach ({lo:.3f}, {hi:.3f}) m",
             self.stance_depth_m,
         )
@@ -158,7 +163,7 @@ class FootParams:
     cross_half_thickness_m: float = 0.008  # assumed half width/height of each bar
 
     def __post_init__(self) -> None:
-        _require(self.kind in FOOT_KINDS, "foot.kind", f"one of {FOOT_KINDS}", self.kind)
+        require(self.kind in FOOT_KINDS, "foot.kind", f"one of {FOOT_KINDS}", self.kind)
         _positive("foot.radius_m", self.radius_m)
         _positive("foot.cross_half_length_m", self.cross_half_length_m)
         _positive("foot.cross_half_thickness_m", self.cross_half_thickness_m)
@@ -186,12 +191,12 @@ class ThrusterParams:
     air_density_kg_m3: float = 1.225  # sea-level standard air
 
     def __post_init__(self) -> None:
-        _require(_finite(self.max_thrust_n) and self.max_thrust_n >= 0,
+        require(is_finite_number(self.max_thrust_n) and self.max_thrust_n >= 0,
                  "thruster.max_thrust_n", "a finite number >= 0 (N per EDF)", self.max_thrust_n)
         _positive("thruster.time_constant_s", self.time_constant_s)
         _non_negative("thruster.x_m", self.x_m)
         _positive("thruster.y_m", self.y_m)
-        _require(_finite(self.tilt_deg) and -45.0 <= self.tilt_deg <= 45.0,
+        require(is_finite_number(self.tilt_deg) and -45.0 <= self.tilt_deg <= 45.0,
                  "thruster.tilt_deg", "within [-45, 45] deg", self.tilt_deg)
         _positive("thruster.unit_mass_kg", self.unit_mass_kg)
         _positive("thruster.duct_diameter_m", self.duct_diameter_m)
@@ -231,10 +236,10 @@ class SimParams:
     integrator: str = "implicitfast"  # implicit damping keeps the stiff servos stable
 
     def __post_init__(self) -> None:
-        _require(_finite(self.timestep_s) and 0 < self.timestep_s <= 0.01, "sim.timestep_s",
+        require(is_finite_number(self.timestep_s) and 0 < self.timestep_s <= 0.01, "sim.timestep_s",
                  "in (0, 0.01] s", self.timestep_s)
         allowed = ("euler", "implicit", "implicitfast", "rk4")
-        _require(self.integrator in allowed, "sim.integrator", f"one of {allowed}", self.integrator)
+        require(self.integrator in allowed, "sim.integrator", f"one of {allowed}", self.integrator)
 
 
 @dataclass(frozen=True)
@@ -285,12 +290,13 @@ class SceneParams:
     beam_start_x_m: float = -0.75  # the beam starts behind the robot's start position
 
     def __post_init__(self) -> None:
-        _require(self.name in SCENES, "scene", f"one of {SCENES}", self.name)
-        _require(_finite(self.beam_width_m) and 0 < self.beam_width_m <= 2.0, "beam_width_m",
-                 "in (0, 2] m", self.beam_width_m)
+        require(self.name in SCENES, "scene", f"one of {SCENES}", self.name)
+        require(is_finite_number(self.beam_width_m) and 0 < self.beam_width_m <= 2.0,
+                "beam_width_m", "in (0, 2] m", self.beam_width_m)
         _positive("beam_height_m", self.beam_height_m)
         _positive("beam_length_m", self.beam_length_m)
-        _require(_finite(self.beam_start_x_m), "beam_start_x_m", "finite", self.beam_start_x_m)
+        require(is_finite_number(self.beam_start_x_m), "beam_start_x_m", "finite",
+                self.beam_start_x_m)
 
     @property
     def support_height_m(self) -> float:
