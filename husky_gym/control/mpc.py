@@ -38,6 +38,12 @@ import scipy.sparse as sp
 
 Weights = Sequence[float] | Sequence[Sequence[float]] | np.ndarray
 _OSQP_NO_LIMIT_S = 1e10  # OSQP's own default time limit, i.e. none
+# Step size and its adaptation: OSQP's default rho, adapted every 25 iterations (OSQP's default
+# interval 0 adapts on a share of the measured setup time, which makes results depend on the
+# machine's load). Each solve starts from this rho, so a solve depends only on its data and
+# warm start: a reset or unpickled controller repeats its trajectory exactly.
+_RHO = 0.1
+_RHO_INTERVAL = 25
 _PSD_TOL = 1e-10
 
 
@@ -251,17 +257,32 @@ class LinearMPC:
         self._nxv = (n + 1) * nx
         self._nz = self._nxv + n * nu
         self._build_constraint_pattern()
-        p = self._cost_matrix()
+        self._setup_solver()
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _setup_solver(self) -> None:
+        params = self.params
         settings = dict(verbose=False, eps_abs=params.eps_abs, eps_rel=params.eps_rel,
                         max_iter=params.max_iter, polishing=params.polish,
-                        warm_starting=True,
+                        warm_starting=True, rho=_RHO, adaptive_rho_interval=_RHO_INTERVAL,
                         time_limit=params.time_limit_s or _OSQP_NO_LIMIT_S)
         self._solver = osqp.OSQP()
-        lower, upper = self._bounds(np.zeros(nx))
-        self._solver.setup(P=p, q=np.zeros(self._nz), A=self._constraints_csc(), l=lower,
-                           u=upper, **settings)
+        lower, upper = self._bounds(np.zeros(self._nx))
+        self._solver.setup(P=self._cost_matrix(), q=np.zeros(self._nz),
+                           A=self._constraints_csc(), l=lower, u=upper, **settings)
         self._model_dirty = False
-        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._rho_changed = False
+
+    # -- pickling: the OSQP workspace is rebuilt from the stored model ---------------------------
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_solver"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._setup_solver()
 
     # -- model ---------------------------------------------------------------------------------
 
@@ -402,10 +423,13 @@ class LinearMPC:
             self._model_dirty = False
         else:
             self._solver.update(q=q_vec, l=lo, u=hi)
+        if self._rho_changed:
+            self._solver.update_settings(rho=_RHO)
         z_ws, y_ws = self._warm_start(x0, ur)
         self._solver.warm_start(x=z_ws, y=y_ws)
         result = self._solver.solve(raise_error=False)
         info = result.info
+        self._rho_changed = int(info.rho_updates) > 0
 
         ok_status = {int(osqp.SolverStatus.OSQP_SOLVED)}
         if self.params.accept_inaccurate:

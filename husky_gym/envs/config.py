@@ -16,7 +16,7 @@ from husky_gym.locomotion.gaits import GAITS
 from husky_gym.robot.params import SCENES
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
-BASE_THRUST_MODES = ("none", "pid")
+BASE_THRUST_MODES = ("none", "pid", "mpc")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
 

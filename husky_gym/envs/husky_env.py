@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
+from husky_gym.control.thrust_mpc import ThrustMPC
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics_unchecked
 from husky_gym.envs.config import EnvConfig
@@ -45,7 +46,9 @@ class HuskyEnv(gym.Env):
     targets before IK. ``"wrench+residual"`` (default, k = 15): both, wrench first.
 
     A zero action is the open-loop gait with the base thrust: with ``base_thrust="none"`` every
-    EDF idles at ``bias_thrust`` (5 N by default), with ``"pid"`` the roll PID's thrust.
+    EDF idles at ``bias_thrust`` (5 N by default), with ``"pid"`` the roll PID's thrust, with
+    ``"mpc"`` the thrust MPC's (``husky_gym.control.thrust_mpc``, defaults): the wrench action
+    is then a residual on top of a model-based controller.
 
     ## Observation space
     ``Box`` with finite bounds per group (readings beyond them are clipped), float64, groups
@@ -87,6 +90,8 @@ class HuskyEnv(gym.Env):
         self.allocation = ThrusterAllocation.from_params(thruster)
         self.max_thrust = thruster.max_thrust_n
         self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
+        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag)
+                    if cfg.base_thrust == "mpc" else None)
         self.cone_params = ConeMetricParams()
         self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))
         self._allocation_matrix_t = self.allocation.matrix.T  # wrench(f) = f @ this
@@ -133,6 +138,8 @@ class HuskyEnv(gym.Env):
         self.sim.set_joint_state(q, qd)
         self.sim.set_joint_targets(self.pipeline.reset())
         self.pid.reset()
+        if self.mpc is not None:
+            self.mpc.reset()
         self._reset_state()
         if self.config.push_magnitude[1] > 0:
             self._next_push = self.np_random.uniform(*self.config.push_interval)
@@ -178,9 +185,13 @@ class HuskyEnv(gym.Env):
 
     def _base_thrust(self) -> np.ndarray:
         """Base EDF thrust for the state last observed (the state the step starts from)."""
-        if self.config.base_thrust == "pid":
-            m = self._measured
+        mode, m = self.config.base_thrust, self._measured
+        if mode == "pid":
             return self.pid(m["roll_error"], m["angular_velocity"][0])
+        if mode == "mpc":
+            w = m["angular_velocity"]
+            return self.mpc.thrust(self.mpc.state(m["roll_error"], m["rpy"][1], w[0], w[1],
+                                                  m["thrust"]))
         return np.full(4, self.config.bias_thrust)
 
     def _thrust_command(self, wrench_action: np.ndarray | None) -> np.ndarray:

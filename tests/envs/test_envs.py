@@ -125,7 +125,7 @@ def test_vector_envs_run(vector: str) -> None:
         ({"action_mode": "foo"}, "action_mode"),
         ({"push_magnitude": (-1.0, 5.0)}, "push_magnitude"),
         ({"beam_width": 0.0}, "beam_width"),
-        ({"base_thrust": "mpc"}, "base_thrust"),
+        ({"base_thrust": "lqr"}, "base_thrust"),
         ({"frame_skip": 0}, "frame_skip"),
         ({"friction_range": (0.8, 0.5)}, "friction_range"),
         ({"not_a_kwarg": 1}, "not_a_kwarg"),
@@ -197,3 +197,21 @@ def test_rendering_headless(mode: str) -> None:
     frame = env.render()
     env.close()
     assert frame.shape[:2] == (64, 96) and np.isfinite(frame).all()
+
+
+def test_mpc_base_thrust_passes_the_checkers_and_pickles() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("HuskyNarrowPathPush-v0", base_thrust="mpc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    _rollout(env, seed=1, steps=30)
+    # The OSQP workspace is rebuilt; every solve starts from the same step size, so the clone
+    # repeats the original.
+    clone = pickle.loads(pickle.dumps(env))
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(20):
+        oa, ra, *_, ia = env.step(action)
+        ob, rb, *_, ib = clone.step(action)
+        assert np.array_equal(oa, ob) and ra == rb and _same_info(ia, ib)

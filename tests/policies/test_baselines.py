@@ -50,6 +50,24 @@ def test_pid_policy_equals_the_env_s_own_pid_base() -> None:
                                    atol=1e-6)
 
 
+def test_mpc_policy_equals_the_env_s_own_mpc_base() -> None:
+    a = gym.make("HuskyNarrowPathPush-v0", action_mode="wrench", reset_noise_scale=0.0)
+    b = gym.make("HuskyNarrowPathPush-v0", action_mode="wrench", reset_noise_scale=0.0,
+                 base_thrust="mpc")
+    mpc = policies.make("mpc", a)
+    obs_a, info_a = a.reset(seed=0)
+    b.reset(seed=0)
+    mpc.reset(0)
+    for _ in range(300):
+        obs_a, _, term, _, info_a = a.step(mpc.act(obs_a, info_a))
+        _, _, _, _, info_b = b.step(np.zeros(3, dtype=np.float32))
+        assert not term
+        # Equal up to OSQP's tolerance and the action's float32 rounding.
+        np.testing.assert_allclose(info_a["thrust_command"], info_b["thrust_command"],
+                                   atol=2e-3)
+    assert b.unwrapped.mpc.episode_fallbacks == 0
+
+
 def test_policies_act_inside_the_action_space() -> None:
     env = gym.make("HuskyNarrowPathPush-v0")
     for name in policies.BASELINES:

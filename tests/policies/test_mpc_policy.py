@@ -91,8 +91,8 @@ def test_mpc_walks_five_seconds_on_the_beam(seed: int) -> None:
 
 def test_model_switches() -> None:
     env = _env(action_mode="wrench")
-    with_pendulum = MPCPolicy(env)
-    free = MPCPolicy(env, pendulum=False, model_lag=False)
+    with_pendulum = MPCPolicy(env).controller
+    free = MPCPolicy(env, pendulum=False, model_lag=False).controller
     dt = with_pendulum.params.dt_s
     # Gravity topples the roll: phi_ddot = m g h / I_s phi (~17.3 1/s^2 for the default robot).
     assert with_pendulum.pendulum_pole() == pytest.approx(4.16, abs=0.05)
@@ -125,3 +125,35 @@ def test_bad_configurations_raise() -> None:
     with pytest.raises(ValueError, match="bias"):
         MPCPolicy(env, MPCParams(u_min=(30.0, -6.0, -4.8), u_max=(80.0, 6.0, 4.8)),
                   inputs="wrench")
+
+
+@pytest.mark.parametrize("discretization", ["euler", "zoh"])
+def test_relinearizing_mpc_balances_and_reports_its_timing(discretization: str) -> None:
+    env = _env("HuskyNarrowPathPush-v0")
+    policy = MPCPolicy(env, relinearize=True, discretization=discretization)
+    fixed = MPCPolicy(env).controller
+    obs, info = env.reset(seed=0)
+    policy.reset(0)
+    for _ in range(300):
+        obs, _, terminated, _, info = env.step(policy.act(obs, info))
+        assert not terminated, info.get("failure")
+    c = policy.controller
+    assert c.timing.linearize_s > 0 and c.timing.qp_s > 0
+    assert c.timing.total_s >= c.timing.linearize_s + c.timing.qp_s
+    # The model moved with the state, and stays close to the fixed one near level.
+    assert not np.array_equal(c.a, fixed.a)
+    tol = 0.05 if discretization == "zoh" else 0.2
+    np.testing.assert_allclose(c.a, fixed.a, atol=tol)
+
+
+def test_relinearized_model_is_exact_at_level_and_bias() -> None:
+    """About the level attitude and the bias thrust, relinearising gives the built model."""
+    env = _env("HuskyNarrowPathPush-v0")
+    c = MPCPolicy(env, relinearize=True).controller
+    fixed = MPCPolicy(env).controller
+    c.reset()
+    z = c.state(0.0, 0.0, 0.0, 0.0, c.bias_forces)
+    a, b, cc = c._relinearized(z)
+    np.testing.assert_allclose(a, fixed.a, atol=1e-6)
+    np.testing.assert_allclose(b, fixed.b, atol=1e-6)
+    np.testing.assert_allclose(cc, fixed.c, atol=1e-6)

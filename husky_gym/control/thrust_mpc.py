@@ -1,0 +1,397 @@
+"""
+``ThrustMPC``: the balance MPC of the Husky Carbon on its four EDF forces (numpy + OSQP).
+
+One control update: the MPC state from the measured attitude (and the thrust the EDFs produce),
+optionally a fresh linearisation about it, the QP of ``husky_gym.control.mpc.LinearMPC``
+(warm-started, set up once), and the four EDF forces of the first planned input. The
+environments use it as ``base_thrust="mpc"``; ``husky_gym.policies.mpc.MPCPolicy`` wraps it
+as a policy over the env's wrench action. Nothing here touches MuJoCo.
+
+State (the first four are ``linearize``'s attitude error-state)::
+
+    z = (phi [rad], pitch [rad], w_x [rad/s], w_y [rad/s] [, produced thrust])
+
+phi is the inverted-pendulum roll error (lean of the support-feet -> CoM line, the balance
+quantity on a beam; the env's ``info["roll_error"]``) in place of the trunk roll; pitch and the
+body rates are the trunk's. With ``model_lag=True`` the state also holds the thrust the EDFs
+produce now, because the EDFs follow their command with a first-order lag (``thrust_lag``,
+60 ms: six control steps), which the controller must plan through.
+
+Model
+-----
+The HROM linearised in free flight (``HROMOptions(ground=False)``) at the level attitude and the
+bias thrust: with the ground on, the regularised friction makes the model far too stiff for a
+ms-step discretisation, and on the beam the legs carry the robot anyway. Free flight alone,
+however, misses the one effect that makes the beam hard: the robot stands on a line of feet
+and gravity topples it. With ``pendulum=True`` the roll row is replaced by the inverted
+pendulum rotating about the support line (the x-parallel line through the feet's soles, at
+height h below the CoM)::
+
+    I_s phi_ddot = m g h sin(phi) + Mx ~= m g h phi + Mx,     I_s = I_xx + m h^2
+
+Derivation: Euler's equation about the fixed pivot line. The ground's reaction acts on the line
+and has no moment about it; gravity m g at the CoM, at lever h sin(phi) from the line, gives
+m g h sin(phi); the thrusters act along the trunk z axis, so moving the reference point from
+the CoM down the trunk z axis to the line leaves their roll moment Mx unchanged (the lever
+change is parallel to the force). I_s is the roll inertia about the line by the parallel-axis
+theorem from the HROM's composite inertia about the CoM and its mass; h = CoM height above the
+soles at the nominal stance (stance depth + sole depth + CoM z in the trunk frame). For the
+default robot m = 4.43 kg, h = 0.487 m, I_s = 1.22 kg m^2: an unstable pole at
+sqrt(m g h / I_s) = 4.2 rad/s (time constant 0.24 s). Pitch keeps the free-flight row (the legs
+span 0.39 m in x; pitch is not the balance problem). Exact zero-order-hold discretisation
+(``discretize_zoh``); the model's affine term is set so the bias thrust is the equilibrium (the
+legs hold the bias's small pitch moment about the CoM).
+
+By default the model is linearised once, at construction: the free-flight model at the level
+attitude barely changes with the state. ``relinearize=True`` is the thesis' scheme: every
+update linearises the HROM about the measured attitude and the thrust produced now (one batched
+central-difference call), the pendulum row about the measured phi (m g h cos(phi) / I_s, with
+the affine term m g h (sin(phi) - phi cos(phi)) / I_s), and discretises it (``"euler"`` is the
+thesis' explicit Euler; ``"zoh"`` the exact hold); the Riccati terminal weight stays the one
+of the construction-time model. ``benchmarks/mpc_timing.py`` times both schemes.
+
+Inputs and bounds
+-----------------
+``inputs="edf"`` (default): the QP's variables are the four EDF forces f, which the CoM wrench
+w = B f (Fz, Mx, My about the CoM) is linear in; their box [0, 20] N maps exactly onto the
+allocation's reachable wrench set (``allocation`` module doc), which box bounds on w cannot
+express (|Mx| <= 0.15 min(Fz, 80 - Fz) couples roll authority to the vertical force). The cost
+is written on the wrench: (w - w_bias)' R (w - w_bias) plus a tiny weight on the twist pattern
+that does not enter w. So the MPC may raise Fz above the bias when it needs more than the
++-3 N m of roll torque the bias level allows, paying R_Fz (Fz - 20 N)^2 for it.
+
+``inputs="wrench"``: the QP's variables are w itself with box bounds: Fz held at the bias and
+(Mx, My) in the params' u_min/u_max intersected with a box inscribed in the reachable set at
+that Fz (80 % of the reachable diamond to roll, every corner checked by the allocation):
++-2.4 N m of roll torque at the default 20 N, so every plan is producible, but Fz never buys
+roll authority.
+
+The first planned input comes out as four EDF forces; in wrench mode the CoM wrench is
+allocated (exactly: the box lies inside the reachable set).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from husky_gym.control.linearize import discretize_euler, discretize_zoh, linearize_attitude
+from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams
+from husky_gym.dynamics.hrom import HROM, HROMOptions, pack, rotation_from_euler, unpack
+from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, is_finite_number
+
+INPUT_SPACES = ("edf", "wrench")
+DISCRETIZATIONS = ("zoh", "euler")
+N_ATTITUDE = 4  # (phi, pitch, w_x, w_y)
+_TWIST_WEIGHT = 1e-4  # 1/N^2 on the EDF pattern that leaves (Fz, Mx, My) unchanged
+_ROLL_SHARE = 0.8  # wrench mode: share of the reachable (Mx, My) diamond given to roll
+
+
+def default_params() -> MPCParams:
+    """The tuned defaults (on HuskyNarrowPathPush-v0; ``benchmarks/mpc_vs_pid.py``).
+
+    Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight
+    (horizons 15 and 20 gave the same roll, dt 20 ms slightly worse); state weights on
+    (phi, pitch, w_x, w_y), input weights on the (Fz, Mx, My) deviation from the bias wrench.
+    R_Fz = 2e-3 lets the MPC raise Fz (to 40 N under a push) for roll authority: 2e-4 and 2e-2
+    gave more roll, 1.0 (Fz pinned at the bias) lost the robot in roll. No OSQP time limit, so
+    results do not depend on the machine's load; the iteration limit bounds a solve instead.
+    The wrench bounds matter only for ``inputs="wrench"``.
+    """
+    return MPCParams(horizon=10, dt_s=0.01, q=(2000.0, 50.0, 20.0, 1.0), r=(2e-3, 0.1, 1.0),
+                     u_min=(0.0, -6.0, -4.8), u_max=(80.0, 6.0, 4.8), time_limit_s=None,
+                     max_iter=2000, eps_abs=1e-3, eps_rel=1e-3)
+
+
+def riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray,
+            tol: float = 1e-10, max_iter: int = 20000) -> np.ndarray:
+    """P of the discrete algebraic Riccati equation (the unconstrained infinite-horizon cost).
+
+    P = Q + A'P A - A'P B (R + B'P B)^-1 B'P A, by fixed-point iteration from P = Q (numpy only;
+    converges for a stabilisable (A, B) and detectable (A, Q^1/2)). Used as the MPC's terminal
+    weight, so a short horizon still sees the cost-to-go of the unstable roll pendulum.
+    """
+    p = q.copy()
+    for _ in range(max_iter):
+        bp = b.T @ p
+        k = np.linalg.solve(r + bp @ b, bp @ a)
+        nxt = q + a.T @ p @ (a - b @ k)
+        nxt = 0.5 * (nxt + nxt.T)
+        if np.max(np.abs(nxt - p)) <= tol * max(1.0, float(np.max(np.abs(nxt)))):
+            return nxt
+        p = nxt
+    raise ValueError("the Riccati iteration did not converge: is the model stabilisable "
+                     "with these inputs and weights?")
+
+
+def _square(parameter: str, w: tuple, size: int) -> np.ndarray:
+    m = np.array(w, dtype=float)
+    m = np.diag(m) if m.ndim == 1 else m
+    if m.shape != (size, size):
+        raise ValueError(f"params.{parameter} must weigh {size} entries, got shape {m.shape}")
+    return m
+
+
+def _embed(m: np.ndarray, size: int) -> np.ndarray:
+    out = np.zeros((size, size))
+    out[:m.shape[0], :m.shape[1]] = m
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateTiming:
+    """Wall time of one control update, split as the benchmark reports it (s)."""
+
+    linearize_s: float  # linearisation + discretisation (0 without ``relinearize``)
+    qp_s: float  # the whole ``LinearMPC.solve`` call (OSQP and its bookkeeping)
+    total_s: float  # the whole update
+
+
+class ThrustMPC:
+    """Linear MPC of the attitude on the four EDF forces; see the module doc for the model.
+
+    Args:
+        robot: the parameter source (mass, inertia, leg and thruster geometry).
+        bias_thrust_n: the thrust per EDF the input cost is measured from, N; the
+            equilibrium the model is built around.
+        thrust_lag_s: the EDFs' first-order time constant, s; 0 = no lag.
+        params: horizon, dt, Q (4 attitude states), R (3 wrench inputs), terminal weight and
+            solver limits; ``default_params()`` when None. Q and the terminal weight are padded
+            with zeros for the thrust-lag states; R is mapped onto the EDF forces for
+            ``inputs="edf"``.
+        inputs: ``"edf"`` (exact reachable set) or ``"wrench"`` (inscribed box).
+        pendulum: add the gravity toppling about the support line to the roll row (True) or
+            keep the plain free-flight attitude model (False).
+        model_lag: include the EDFs' first-order lag as states.
+        discretization: ``"zoh"`` (exact) or ``"euler"`` (the thesis' explicit Euler).
+        relinearize: linearise about the measured state at every update (the thesis' scheme)
+            instead of once at construction.
+
+    Attributes:
+        diagnostics: ``MPCDiagnostics`` of the last solve (None before the first).
+        timing: ``UpdateTiming`` of the last update (None before the first).
+        fallbacks: solves since construction that returned the fallback (bias) input;
+            ``episode_fallbacks`` counts them since the last ``reset``.
+        last_wrench: (Fz, Mx, My) about the CoM of the last first input, N and N m.
+        a, b, c: the discrete model of the last update (of construction before the first).
+    """
+
+    def __init__(self, robot: RobotParams, bias_thrust_n: float, thrust_lag_s: float,
+                 params: MPCParams | None = None, *, inputs: str = "edf",
+                 pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
+                 relinearize: bool = False) -> None:
+        if inputs not in INPUT_SPACES:
+            raise ValueError(f"inputs must be one of {INPUT_SPACES}, got {inputs!r}")
+        if discretization not in DISCRETIZATIONS:
+            raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, "
+                             f"got {discretization!r}")
+        params = default_params() if params is None else params
+        if params.nx != N_ATTITUDE or params.nu != 3:
+            raise ValueError(f"params must weigh the 4 attitude states (phi, pitch, w_x, w_y) "
+                             f"and the 3 wrench inputs (Fz, Mx, My), got nx={params.nx}, "
+                             f"nu={params.nu}")
+        self.max_thrust = float(robot.thruster.max_thrust_n)
+        if not (is_finite_number(bias_thrust_n) and 0.0 <= bias_thrust_n <= self.max_thrust):
+            raise ValueError(f"bias_thrust_n must be within [0, {self.max_thrust}] N, "
+                             f"got {bias_thrust_n!r}")
+        if not (is_finite_number(thrust_lag_s) and thrust_lag_s >= 0.0):
+            raise ValueError(f"thrust_lag_s must be a finite number >= 0 s, got {thrust_lag_s!r}")
+        self.inputs, self.pendulum = inputs, bool(pendulum)
+        self.discretization = discretization
+        self.relinearize = bool(relinearize)
+        self.user_params = params
+        self.tau = float(thrust_lag_s)
+        self.model_lag = bool(model_lag) and self.tau > 0  # no lag: nothing to model
+
+        # -- the reduced model -------------------------------------------------------------
+        self.hrom = HROM(robot, options=HROMOptions(ground=False))
+        self.allocation = self.hrom.allocation  # about the CoM
+        b_com = np.array(self.allocation.matrix)  # (3, 4): EDF -> wrench about the CoM
+        self.b_com = b_com
+        m = self.hrom.mass_kg
+        self.support_height_m = float(self.hrom.com_m[2] + robot.leg.stance_depth_m
+                                      + self.hrom.sole_depth_m)
+        self.support_inertia_kgm2 = float(self.hrom.inertia[0, 0]
+                                          + m * self.support_height_m**2)
+        self._mgh = m * GRAVITY_MPS2 * self.support_height_m
+        bias_f = np.full(4, float(bias_thrust_n))
+        self.bias_forces = bias_f
+        self.bias_wrench_com = b_com @ bias_f
+        u_ref = bias_f if inputs == "edf" else self.bias_wrench_com
+        self._u_ref = u_ref
+        nu = u_ref.size
+        self._feet = self.hrom.standing_feet()
+        self._x_level = self.hrom.equilibrium_state()
+        self.nx, self.nu = N_ATTITUDE + (nu if self.model_lag else 0), nu
+
+        # The construction-time model: level attitude, bias thrust.
+        self._drift0 = np.zeros(N_ATTITUDE)
+        lin = linearize_attitude(self.hrom, self._x_level, u_ref, self._feet, inputs=inputs)
+        self._drift0 = lin.z_dot0  # the legs hold the bias's small pitch moment about the CoM
+        a_c, b_c, c_att = self._attitude_rows(lin, phi=0.0)
+        self.continuous_a, self.continuous_b = a_c, b_c
+        ad, bd, cd = self._discrete(a_c, b_c, c_att)
+        self.a, self.b, self.c = ad, bd, cd
+        self.last_input = u_ref.copy()
+
+        # -- the QP ------------------------------------------------------------------------
+        nx = self.nx
+        q = _embed(_square("q", params.q, N_ATTITUDE), nx)
+        r_w = _square("r", params.r, 3)
+        if inputs == "edf":
+            r = b_com.T @ r_w @ b_com + _TWIST_WEIGHT * np.eye(4)
+            r = 0.5 * (r + r.T)
+            u_min, u_max = np.zeros(4), np.full(4, self.max_thrust)
+        else:
+            r = r_w
+            u_min, u_max = self._wrench_box(np.array(params.u_min), np.array(params.u_max))
+        if params.terminal is not None:
+            terminal = _embed(_square("terminal", params.terminal, N_ATTITUDE), nx)
+        else:
+            terminal = riccati(ad, bd, q, r)
+        self.params = dataclasses.replace(params, q=q, r=r, terminal=terminal,
+                                          u_min=tuple(u_min), u_max=tuple(u_max))
+        self.mpc = LinearMPC(self.params, ad, bd, cd, fallback_input=u_ref)
+        self._x_ref = np.concatenate([np.zeros(N_ATTITUDE), u_ref if self.model_lag else []])
+        self.diagnostics: MPCDiagnostics | None = None
+        self.timing: UpdateTiming | None = None
+        self.fallbacks = 0
+        self.episode_fallbacks = 0
+        self.last_wrench = self.bias_wrench_com.copy()
+
+    # -- the model -------------------------------------------------------------------------------
+
+    def _attitude_rows(self, lin, phi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Continuous z_dot = a z + b u + c of (phi, pitch, w_x, w_y) from a linearisation.
+
+        The legs are taken to hold the free-flight drift at the level attitude and bias thrust
+        (``_drift0``, the bias's small pitch moment about the CoM), so the bias is the
+        equilibrium; with the pendulum the roll row is the support-line pendulum linearised at
+        the measured phi.
+        """
+        a_c, b_c = lin.a.copy(), lin.b.copy()
+        c_att = lin.c - self._drift0
+        if self.pendulum:
+            # Roll about the support line: I_s phi_ddot = m g h sin(phi) + Mx.
+            mx_row = self.b_com[1] if self.inputs == "edf" else np.array([0.0, 1.0, 0.0])
+            i_s = self.support_inertia_kgm2
+            a_c[2] = 0.0
+            a_c[2, 0] = self._mgh * math.cos(phi) / i_s
+            b_c[2] = mx_row / i_s
+            c_att[2] = (self._mgh * (math.sin(phi) - phi * math.cos(phi))
+                        - float(mx_row @ self._u_ref)) / i_s
+        return a_c, b_c, c_att
+
+    def _discrete(self, a_c: np.ndarray, b_c: np.ndarray, c_att: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Augment with the lag states and discretise."""
+        nx, nu = self.nx, self.nu
+        a_full = np.zeros((nx, nx))
+        b_full = np.zeros((nx, nu))
+        c_full = np.zeros(nx)
+        a_full[:N_ATTITUDE, :N_ATTITUDE] = a_c
+        if self.model_lag:
+            a_full[:N_ATTITUDE, N_ATTITUDE:] = b_c
+            a_full[N_ATTITUDE:, N_ATTITUDE:] = -np.eye(nu) / self.tau
+            b_full[N_ATTITUDE:] = np.eye(nu) / self.tau
+        else:
+            b_full[:N_ATTITUDE] = b_c
+        c_full[:N_ATTITUDE] = c_att
+        disc = discretize_zoh if self.discretization == "zoh" else discretize_euler
+        return disc(a_full, b_full, c_full, float(self.user_params.dt_s))
+
+    def _relinearized(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The discrete model about the measured attitude z and the thrust produced now."""
+        phi, pitch, w_x, w_y = (float(v) for v in z[:N_ATTITUDE])
+        s = unpack(self._x_level)
+        x_op = pack(s.p, rotation_from_euler(np.array([phi, pitch, 0.0])), s.v,
+                    np.array([w_x, w_y, 0.0]))
+        u_op = z[N_ATTITUDE:] if self.model_lag else self.last_input
+        lin = linearize_attitude(self.hrom, x_op, u_op, self._feet, inputs=self.inputs)
+        return self._discrete(*self._attitude_rows(lin, phi))
+
+    # -- bounds of the wrench mode ----------------------------------------------------------------
+
+    def _wrench_box(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """params' wrench box cut to one inside the reachable set (corners verified).
+
+        Fz is held at the bias: in the linear model it buys no roll authority, and a box that
+        let it fall would shrink the roll bound (|Mx| <= 0.15 Fz) for every Fz it allows.
+        """
+        alloc = self.allocation
+        fz = float(self.bias_wrench_com[0])
+        if not lo[0] <= fz <= hi[0]:
+            raise ValueError(f"params' Fz bounds [{lo[0]}, {hi[0]}] must contain the bias "
+                             f"Fz {fz} N")
+        roll = float(alloc.max_roll_torque(fz))
+        mx = min(_ROLL_SHARE * roll, float(-lo[1]), float(hi[1]))
+        my = min((1.0 - _ROLL_SHARE) * roll * 0.12 / 0.15, float(-lo[2]), float(hi[2]))
+        my_c = float(self.bias_wrench_com[2])  # the bias's pitch moment about the CoM
+        for _ in range(60):
+            corners = [np.array([fz, sx * mx, my_c + sy * my]) for sx in (-1, 1)
+                       for sy in (-1, 1)]
+            if all(np.allclose(alloc.wrench(alloc.allocate(w)), w, atol=1e-6)
+                   for w in corners):
+                break
+            mx, my = 0.9 * mx, 0.9 * my
+        return np.array([fz, -mx, my_c - my]), np.array([fz, mx, my_c + my])
+
+    # -- control updates --------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        self.diagnostics = None
+        self.timing = None
+        self.episode_fallbacks = 0
+        self.last_wrench = self.bias_wrench_com.copy()
+        self.last_input = self._u_ref.copy()
+
+    def state(self, roll_error: float, pitch: float, roll_rate: float, pitch_rate: float,
+              produced_thrust_n: np.ndarray) -> np.ndarray:
+        """The MPC state (module doc) from the measured attitude, rad and rad/s, and the four
+        EDF forces produced now, N (used only with the lag states)."""
+        z = np.array([roll_error, pitch, roll_rate, pitch_rate], dtype=float)
+        if self.model_lag:
+            produced = np.asarray(produced_thrust_n, dtype=float)
+            extra = produced if self.inputs == "edf" else self.b_com @ produced
+            z = np.concatenate([z, extra])
+        if not np.all(np.isfinite(z)):
+            z = np.nan_to_num(z, nan=0.0, posinf=0.0, neginf=0.0)
+        return z
+
+    def thrust(self, z: np.ndarray) -> np.ndarray:
+        """One control update from the MPC state z: the four EDF force commands, N."""
+        start = time.perf_counter()
+        linearize_s = 0.0
+        if self.relinearize:
+            self.a, self.b, self.c = self._relinearized(z)
+            self.mpc.update_model(self.a, self.b, self.c)
+            linearize_s = time.perf_counter() - start
+        u, diag = self.mpc.solve(z, self._x_ref, self._u_ref)
+        self.diagnostics = diag
+        if diag.fallback_used:
+            self.fallbacks += 1
+            self.episode_fallbacks += 1
+        self.last_input = u
+        if self.inputs == "edf":
+            forces = u
+            self.last_wrench = self.b_com @ u
+        else:
+            forces = self.allocation.allocate(u)
+            self.last_wrench = u
+        self.timing = UpdateTiming(linearize_s, diag.wall_time_s,
+                                   time.perf_counter() - start)
+        return np.clip(forces, 0.0, self.max_thrust)
+
+    def pendulum_pole(self) -> float:
+        """Unstable pole of the roll model, sqrt(m g h / I_s), 1/s (0 without the pendulum)."""
+        if not self.pendulum:
+            return 0.0
+        return math.sqrt(self._mgh / self.support_inertia_kgm2)
+
+
+__all__ = ["DISCRETIZATIONS", "INPUT_SPACES", "ThrustMPC", "UpdateTiming", "default_params",
+           "riccati"]
