@@ -32,8 +32,10 @@ class EnvConfig:
     gait: str | None = None  # None: trot on flat ground, narrow_trot on the beam
     beam_width: float = 0.1  # m
     frame_skip: int = 5  # physics steps (2 ms) per env step: 100 Hz control
+    gait_rate: float = 1.0  # speed of the gait's clock: cadence and forward speed scale with it
     # actions
     action_mode: str = "wrench+residual"
+    speed_action: bool = False  # one more action entry a: the gait clock runs at gait_rate (1 + a)
     base_thrust: str = "none"
     bias_thrust: float = 5.0  # N per EDF: the thrust of a zero wrench action in "none" mode
     wrench_scale: tuple[float, float, float] = (20.0, 6.0, 3.0)  # action 1 = (Fz N, Mx N m, My N m)
@@ -78,6 +80,9 @@ class EnvConfig:
             _one_of("render_mode", self.render_mode, RENDER_MODES)
         _number("beam_width", self.beam_width, low=0.0, high=2.0, low_open=True)
         _integer("frame_skip", self.frame_skip, low=1)
+        _number("gait_rate", self.gait_rate, low=0.0, high=3.0, low_open=True)
+        if not isinstance(self.speed_action, bool):
+            raise ValueError(f"speed_action must be True or False, got {self.speed_action!r}")
         _integer("action_latency", self.action_latency, low=0)
         _integer("width", self.width, low=1)
         _integer("height", self.height, low=1)
@@ -117,7 +122,13 @@ class EnvConfig:
 
     @property
     def action_size(self) -> int:
-        return 3 * self.uses_wrench + 12 * self.uses_residual
+        return 3 * self.uses_wrench + 12 * self.uses_residual + int(self.speed_action)
+
+    @property
+    def residual_slice(self) -> slice:
+        """Where the 12 foot residuals sit in the action (after the wrench)."""
+        start = 3 * self.uses_wrench
+        return slice(start, start + 12)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:

@@ -43,7 +43,10 @@ class HuskyEnv(gym.Env):
     wrench and scaled by ``wrench_scale``, then mapped to the four EDFs by bounded allocation
     (each EDF in [0, 20] N). ``"residual"`` (k = 12): foot offsets in the hip frames (x, y, z
     per leg, FR FL BR BL) scaled by ``residual_scale`` metres and added to the Bezier gait
-    targets before IK. ``"wrench+residual"`` (default, k = 15): both, wrench first.
+    targets before IK. ``"wrench+residual"`` (default, k = 15): both, wrench first. With
+    ``speed_action=True`` one more entry comes last: the gait's clock runs at
+    ``gait_rate x (1 + a)`` (-1 stops the gait, 0 keeps its speed, 1 doubles it), the channel a
+    reference governor (``mpc+erg``) or an agent uses to change the forward-speed reference.
 
     A zero action is the open-loop gait with the base thrust: with ``base_thrust="none"`` every
     EDF idles at ``bias_thrust`` (5 N by default), with ``"pid"`` the roll PID's thrust, with
@@ -114,6 +117,7 @@ class HuskyEnv(gym.Env):
         n = self.config.action_size
         self._previous_action = np.zeros(n)
         self._pending = deque([np.zeros(n)] * self.config.action_latency)
+        self._gait_rate = self.config.gait_rate
         self._push_force = 0.0
         self._push_ends = 0.0
         self._next_push = math.inf
@@ -233,12 +237,15 @@ class HuskyEnv(gym.Env):
         wrench_action = applied[:3] if cfg.uses_wrench else None
         residual = None
         if cfg.uses_residual:
-            residual = (applied[-12:] * self._residual_scale).reshape(4, 3)
+            residual = (applied[cfg.residual_slice] * self._residual_scale).reshape(4, 3)
+        self._gait_rate = cfg.gait_rate * (1.0 + applied[-1]) if cfg.speed_action \
+            else cfg.gait_rate
         thrust = self._thrust_command(wrench_action)
         self.sim.set_thrust(thrust)
         offset, heading = self._measured["path"]
         # Residual and path are finite by construction: the pipeline's unchecked path.
-        self.sim.set_joint_targets(self.pipeline.step_unchecked(residual, offset, heading))
+        self.sim.set_joint_targets(self.pipeline.step_unchecked(residual, offset, heading,
+                                                                self._gait_rate))
         self._apply_disturbances()
         self.sim.step(cfg.frame_skip)
 
@@ -357,6 +364,7 @@ class HuskyEnv(gym.Env):
             thrust=measured["thrust"].copy(),
             thrust_command=np.asarray(thrust_command, dtype=np.float64).copy(),
             gait_phase=self.pipeline.phase,
+            gait_rate=float(self._gait_rate),
             stance=self.pipeline.stance.copy(),
         )
         return info

@@ -140,25 +140,29 @@ class LegPipeline:
         return self.command.copy()
 
     def step(self, residual_m: np.ndarray | None = None, path_offset_m: float = 0.0,
-             path_heading_rad: float = 0.0) -> np.ndarray:
+             path_heading_rad: float = 0.0, rate: float = 1.0) -> np.ndarray:
         """Advance one control period; returns the 12 joint targets (rad) for the servos.
 
         ``residual_m`` (4, 3) is added to the foot targets [m, hip frames]. For gaits on the
         centre line, ``path_offset_m`` and ``path_heading_rad`` are the trunk's lateral offset
-        from the path's centre line and its heading relative to the path.
+        from the path's centre line and its heading relative to the path. ``rate`` (>= 0)
+        scales the gait's clock over this period: 0.5 walks the same steps at half the cadence
+        and half the speed, 0 holds the current targets.
         """
-        return self._step(residual_m, path_offset_m, path_heading_rad, checked=True)
+        if not 0.0 <= rate < float("inf"):
+            raise ValueError(f"rate must be a finite number >= 0, got {rate!r}")
+        return self._step(residual_m, path_offset_m, path_heading_rad, rate, checked=True)
 
     def step_unchecked(self, residual_m: np.ndarray | None, path_offset_m: float,
-                       path_heading_rad: float) -> np.ndarray:
+                       path_heading_rad: float, rate: float = 1.0) -> np.ndarray:
         """:meth:`step` without input validation in IK and the rate limiter, for callers whose
         inputs are finite by construction: a (4, 3) float residual of at most metres (the env
-        clips its actions) and finite path measurements. The same result."""
-        return self._step(residual_m, path_offset_m, path_heading_rad, checked=False)
+        clips its actions), finite path measurements and a rate >= 0. The same result."""
+        return self._step(residual_m, path_offset_m, path_heading_rad, rate, checked=False)
 
     def _step(self, residual_m: np.ndarray | None, path_offset_m: float,
-              path_heading_rad: float, checked: bool) -> np.ndarray:
-        targets, self.timing = self.scheduler.step(self.control_dt)
+              path_heading_rad: float, rate: float, checked: bool) -> np.ndarray:
+        targets, self.timing = self.scheduler.step(self.control_dt * rate)
         if self.placement is not None:
             targets[:, 1] += self.placement.update(self.timing, path_offset_m, path_heading_rad)
         if residual_m is not None:

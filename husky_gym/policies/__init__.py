@@ -9,12 +9,16 @@ import gymnasium as gym
 
 from husky_gym.policies.base import Policy
 from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy
+from husky_gym.policies.erg import GovernedPolicy
 from husky_gym.policies.mpc import MPCPolicy
 
 BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
     OpenLoopPolicy.name: OpenLoopPolicy,
     RollPIDPolicy.name: RollPIDPolicy,
     MPCPolicy.name: MPCPolicy,
+    # The explicit reference governor on the gait's speed (envs with speed_action=True).
+    "mpc+erg": lambda env: GovernedPolicy(env, MPCPolicy(env)),
+    "pid+erg": lambda env: GovernedPolicy(env, RollPIDPolicy(env)),
 }
 
 
@@ -30,4 +34,5 @@ def make(name: str, env: gym.Env) -> Policy:
                      "or a model .zip")
 
 
-__all__ = ["BASELINES", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy", "make"]
+__all__ = ["BASELINES", "GovernedPolicy", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy",
+           "make"]
