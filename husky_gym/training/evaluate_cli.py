@@ -22,7 +22,8 @@ from husky_gym.training.trainer import parse_env_kwargs
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
     p.add_argument("--policies", nargs="+", default=["open-loop", "pid"],
-                   help="baseline names (open-loop, pid), run folders or model zips")
+                   help="baseline names (open-loop, pid, mpc, mpc+erg, pid+erg), run "
+                        "folders or model zips")
     p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v0"])
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="applied to every env")
