@@ -56,6 +56,7 @@ class EnvConfig:
     push_duration: Range = (0.1, 0.2)  # s
     push_interval: Range = (2.0, 4.0)  # s between the end of a push and the next
     friction_range: Range = (1.0, 1.0)  # scale of the nominal friction 0.6
+    beam_width_range: Range = (1.0, 1.0)  # scale of beam_width (beam scene only)
     trunk_mass_range: Range = (1.0, 1.0)  # scale of the nominal trunk mass
     thrust_gain_range: Range = (1.0, 1.0)  # produced / commanded thrust
     servo_gain_range: Range = (1.0, 1.0)  # scale of servo stiffness and damping
@@ -104,9 +105,11 @@ class EnvConfig:
         _range("push_magnitude", self.push_magnitude, low=0.0)
         _range("push_duration", self.push_duration, low=0.0)
         _range("push_interval", self.push_interval, low=0.0, low_open=True)
-        for name in ("friction_range", "trunk_mass_range", "thrust_gain_range",
-                     "servo_gain_range"):
+        for name in ("friction_range", "beam_width_range", "trunk_mass_range",
+                     "thrust_gain_range", "servo_gain_range"):
             _range(name, getattr(self, name), low=0.0, low_open=True)
+        if self.scene != "beam" and self.beam_width_range != (1.0, 1.0):
+            raise ValueError(f"beam_width_range needs scene='beam', got scene={self.scene!r}")
 
     @property
     def gait_name(self) -> str:

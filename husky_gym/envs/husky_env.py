@@ -126,6 +126,8 @@ class HuskyEnv(gym.Env):
     def _randomise(self) -> None:
         cfg, rng = self.config, self.np_random
         self.sim.set_friction_scale(rng.uniform(*cfg.friction_range))
+        if cfg.beam_width_range != (1.0, 1.0):  # drawn only when randomised (beam scene)
+            self.sim.set_beam_width(cfg.beam_width * rng.uniform(*cfg.beam_width_range))
         self.sim.set_trunk_mass_scale(rng.uniform(*cfg.trunk_mass_range))
         self.sim.set_thrust_gain(rng.uniform(*cfg.thrust_gain_range))
         self.sim.set_servo_gain_scale(rng.uniform(*cfg.servo_gain_range))

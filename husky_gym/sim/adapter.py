@@ -82,6 +82,7 @@ class HuskySim:
         self.joint_upper = model.jnt_range[joints, 1].copy()
         self.total_mass_kg = float(model.body_subtreemass[self.trunk_id])
         self.keyframe_id = _id(model, obj.mjOBJ_KEY, names.STAND_KEYFRAME)
+        self._beam_id = mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.BEAM_GEOM)  # -1: flat
         # Nominal values that domain randomisation scales from.
         self._nominal = {
             "geom_friction": model.geom_friction[:, 0].copy(),
@@ -308,6 +309,22 @@ class HuskySim:
         self.model.body_inertia[self.trunk_id] = self._nominal["trunk_inertia"] * scale
         mujoco.mj_setConst(self.model, self.data)
         self.total_mass_kg = float(self.model.body_subtreemass[self.trunk_id])
+
+    def set_beam_width(self, width_m: float) -> None:
+        """Width of the beam, m (the box's y extent; its bounding sphere and box follow)."""
+        if self._beam_id < 0:
+            raise ValueError("set_beam_width needs the beam scene; this model has no beam")
+        g = self._beam_id
+        size = self.model.geom_size[g]
+        size[1] = 0.5 * width_m
+        self.model.geom_rbound[g] = float(np.linalg.norm(size))
+        self.model.geom_aabb[g, 3:] = size
+
+    def beam_width(self) -> float:
+        """Current width of the beam, m."""
+        if self._beam_id < 0:
+            raise ValueError("this model has no beam")
+        return float(2.0 * self.model.geom_size[self._beam_id, 1])
 
     def set_thrust_gain(self, gain: float) -> None:
         """Produced thrust = gain x commanded thrust (an EDF weaker or stronger than rated)."""

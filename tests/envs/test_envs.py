@@ -215,3 +215,16 @@ def test_mpc_base_thrust_passes_the_checkers_and_pickles() -> None:
         oa, ra, *_, ia = env.step(action)
         ob, rb, *_, ib = clone.step(action)
         assert np.array_equal(oa, ob) and ra == rb and _same_info(ia, ib)
+
+
+def test_beam_width_is_randomised_per_episode_and_seeded() -> None:
+    env = gym.make("HuskyNarrowPath-v0", beam_width_range=(0.8, 1.2))
+    widths = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        widths.append(env.unwrapped.sim.beam_width())
+    assert 0.08 <= min(widths) < max(widths) <= 0.12
+    env.reset(seed=3)
+    assert env.unwrapped.sim.beam_width() == widths[3]
+    with pytest.raises(ValueError, match="beam_width_range"):
+        gym.make("HuskyWalk-v0", beam_width_range=(0.8, 1.2))

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from husky_gym.robot import names
 from husky_gym.robot.model import build_model
-from husky_gym.robot.params import RobotParams
+from husky_gym.robot.params import RobotParams, SceneParams
 from husky_gym.sim import HuskySim, quat_to_rpy
 
 
@@ -83,3 +83,18 @@ def test_unknown_names_fail_clearly() -> None:
         "<geom size='0.1'/></body></worldbody></mujoco>")
     with pytest.raises(KeyError, match="trunk"):
         HuskySim(model)
+
+
+@pytest.mark.parametrize("width", [0.06, 0.14])
+def test_set_beam_width_equals_a_model_built_with_that_width(width: float) -> None:
+    sim = HuskySim(build_model(RobotParams(), SceneParams(name="beam")))
+    sim.set_beam_width(width)
+    built = HuskySim(build_model(RobotParams(), SceneParams(name="beam", beam_width_m=width)))
+    g = sim._beam_id
+    assert sim.beam_width() == pytest.approx(width)
+    for field in ("geom_size", "geom_rbound", "geom_aabb"):
+        np.testing.assert_allclose(getattr(sim.model, field)[g], getattr(built.model, field)[g],
+                                   rtol=1e-12, atol=1e-12)
+    flat = HuskySim(build_model(RobotParams(), SceneParams(name="flat")))
+    with pytest.raises(ValueError, match="beam"):
+        flat.set_beam_width(0.1)
