@@ -29,3 +29,17 @@ HuskyNarrowPathPush-v0:
   <<: *husky-ppo
   env_kwargs:
     base_thrust: pid
+
+# The pushed narrow path, learned with domain randomisation (friction, trunk mass, thrust gain,
+# beam width) on top of the roll PID, with a cone cost five times the env's default so the
+# agent does not buy speed by skating (the narrow-path agent's cone-violation rate was 0.72).
+HuskyNarrowPathPush-v1:
+  <<: *husky-ppo
+  n_timesteps: !!float 1.2e6
+  env_kwargs:
+    base_thrust: pid
+    cone_cost_weight: 0.5
+    friction_range: [0.7, 1.3]
+    trunk_mass_range: [0.9, 1.1]
+    thrust_gain_range: [0.9, 1.1]
+    beam_width_range: [0.9, 1.1]

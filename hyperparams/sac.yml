@@ -24,3 +24,13 @@ HuskyNarrowPathPush-v0:
   <<: *husky-sac
   env_kwargs:
     base_thrust: pid
+
+HuskyNarrowPathPush-v1:
+  <<: *husky-sac
+  env_kwargs:
+    base_thrust: pid
+    cone_cost_weight: 0.5
+    friction_range: [0.7, 1.3]
+    trunk_mass_range: [0.9, 1.1]
+    thrust_gain_range: [0.9, 1.1]
+    beam_width_range: [0.9, 1.1]

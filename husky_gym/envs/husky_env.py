@@ -74,6 +74,9 @@ class HuskyEnv(gym.Env):
     ``max_roll``, or a foot dropped off the beam. Truncation at 10 s is the registered TimeLimit.
 
     ## Version history
+    - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the baselines survive
+      part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
+      beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more).
     - v0: initial release.
     """
 
@@ -222,7 +225,8 @@ class HuskyEnv(gym.Env):
             self._push_force = magnitude * self.np_random.choice([-1.0, 1.0])
             self._push_ends = t + self.np_random.uniform(*cfg.push_duration)
             self._next_push = self._push_ends + self.np_random.uniform(*cfg.push_interval)
-        lateral = self._push_force if t < self._push_ends else 0.0
+        # Half a control step of slack: accumulated float time would otherwise add a step.
+        lateral = self._push_force if t < self._push_ends - 0.5 * self.dt else 0.0
         rope = 0.0
         if cfg.rope_fraction > 0:
             z0 = self.scene.support_height_m + self.robot.stance_height_m

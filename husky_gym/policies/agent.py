@@ -1,8 +1,9 @@
 """Trained stable-baselines3 agents behind the policy interface, with their VecNormalize stats.
 
-``AgentPolicy.load(path, env)`` accepts a run folder (its best model if present, else the final
-one) or a model zip; the observation statistics saved beside the model are applied to every
-observation, as during training. Spaces that do not match the env fail with a clear message.
+``AgentPolicy.load(path, env)`` accepts a shipped agent's name (``husky_gym.policies.shipped``),
+a run folder (its best model if present, else the final one) or a model zip; the observation
+statistics saved beside the model are applied to every observation, as during training. Spaces
+that do not match the env fail with a clear message.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from husky_gym.policies.shipped import resolve
 
 _ALGOS = ("PPO", "SAC")
 
@@ -36,7 +39,7 @@ def _resolve(path: Path) -> tuple[Path, Path | None]:
 
 def training_env_kwargs(path: str | Path) -> dict[str, Any]:
     """The env kwargs a run was trained with (its config.yml), {} for a zip outside a run."""
-    path = Path(path)
+    path = resolve(path)
     if path.is_dir():
         run = path
     else:
@@ -71,7 +74,7 @@ class AgentPolicy:
     def load(cls, path: str | Path, env: gym.Env, device: str = "cpu") -> AgentPolicy:
         from stable_baselines3 import PPO, SAC
 
-        model_path, stats_path = _resolve(Path(path))
+        model_path, stats_path = _resolve(resolve(path))
         model = None
         errors = []
         for algo in (PPO, SAC):

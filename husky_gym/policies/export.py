@@ -40,6 +40,7 @@ import torch
 from torch import nn
 
 from husky_gym.policies.agent import AgentPolicy, training_env_kwargs
+from husky_gym.policies.shipped import resolve, shipped_agents
 
 FORMATS = ("torchscript", "onnx")
 METADATA_FILE = "metadata.json"
@@ -77,17 +78,18 @@ def _trained_env_id(path: Path) -> str | None:
 
 
 def load_agent(name: str, env_id: str | None = None) -> tuple[AgentPolicy, str, dict[str, Any]]:
-    """(agent, env id, env kwargs) for an agent name: a run folder or a model .zip.
+    """(agent, env id, env kwargs) for an agent name: shipped, a run folder or a model .zip.
 
     The env id is ``env_id`` if given, else the one the run was trained on (its args.yml);
     the env kwargs are those of the run's config.yml ({} for a zip outside a run).
     """
     import husky_gym  # noqa: F401  (registers the ids)
 
-    path = Path(name)
+    path = resolve(name)
     if not (path.is_dir() or (path.suffix == ".zip" and path.is_file())):
-        raise ValueError(f"unknown agent {name!r}: expected a run folder (holding "
-                         "best_model.zip or model.zip) or a model .zip file")
+        raise ValueError(f"unknown agent {name!r}: expected a shipped agent "
+                         f"{sorted(shipped_agents())}, a run folder (holding best_model.zip "
+                         "or model.zip) or a model .zip file")
     if env_id is None:
         env_id = _trained_env_id(path)
         if env_id is None:
@@ -290,8 +292,10 @@ def _save_onnx(module: DeployedActor, out: Path) -> None:
 
 def read_metadata(path: str | Path) -> dict[str, Any]:
     """The metadata stored in an exported TorchScript or ONNX file."""
+    import zipfile
+
     path = Path(path)
-    if path.suffix == ".onnx":
+    if not zipfile.is_zipfile(path):  # TorchScript files are zip archives, ONNX protobuf
         import onnx
 
         props = {p.key: p.value for p in onnx.load(str(path), load_external_data=False)
@@ -347,6 +351,13 @@ def export(name: str, out: str | Path, fmt: str | None = None, env_id: str | Non
         fmt = "onnx" if out.suffix == ".onnx" else "torchscript"
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r}; formats: {', '.join(FORMATS)}")
+    if fmt == "onnx":
+        import importlib.util
+
+        missing = [m for m in ("onnx", "onnxscript") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ValueError(f"ONNX export needs {' and '.join(missing)}: "
+                             "pip install 'husky-gym[export]'")
     agent, env_id, env_kwargs = load_agent(name, env_id)
     module = build_module(agent, env_id, env_kwargs, fmt)
     if verify:  # the eager module, on the exact (float64) observations act sees

@@ -114,9 +114,14 @@ def new_run_folder(root: Path, algo: str, env_id: str) -> Path:
     base.mkdir(parents=True, exist_ok=True)
     taken = [int(m.group(1)) for p in base.iterdir()
              if (m := re.fullmatch(re.escape(env_id) + r"_(\d+)", p.name))]
-    run = base / f"{env_id}_{max(taken, default=0) + 1}"
-    run.mkdir()
-    return run
+    number = max(taken, default=0) + 1
+    while True:  # runs started at the same moment each get their own folder
+        run = base / f"{env_id}_{number}"
+        try:
+            run.mkdir()
+            return run
+        except FileExistsError:
+            number += 1
 
 
 def find_checkpoint(path: Path) -> tuple[Path, Path, Path | None]:

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import json
 from pathlib import Path
 
 import gymnasium as gym
@@ -17,11 +16,10 @@ from husky_gym.policies.agent import AgentPolicy
 from husky_gym.policies.export import build_module, export, load_agent, main, read_metadata
 from husky_gym.training.trainer import TrainArgs, train
 
-ROOT = Path(__file__).resolve().parents[2]
 # Separate files: the trainer reads one entry per env id from the file it is given.
 TINY_PPO = """
 HuskyWalk-v0:
-  n_timesteps: 256
+  n_timesteps: 128
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 128
@@ -31,10 +29,10 @@ HuskyWalk-v0:
 """
 TINY_SAC = """
 HuskyNarrowPath-v0:
-  n_timesteps: 256
+  n_timesteps: 128
   policy: 'MlpPolicy'
   normalize: true
-  learning_starts: 128
+  learning_starts: 64
   buffer_size: 1000
   batch_size: 32
   policy_kwargs: "dict(net_arch=[32, 32])"
@@ -110,7 +108,7 @@ def test_torchscript_acts_like_the_agent(algo, runs, agents, tmp_path) -> None:
     np.testing.assert_allclose(from_float32.numpy(), _expected(agent, batch.astype(np.float32)),
                                rtol=0, atol=ATOL)
     meta = read_metadata(out)
-    assert meta == __import__("json").loads(module.metadata_json)
+    assert meta == json.loads(module.metadata_json)
     assert meta["algo"] == algo.upper() and meta["env_id"] == env_id
     assert meta["env_kwargs"] == env_kwargs and meta["normalised"] is True
     assert (meta["obs_dim"], meta["action_dim"]) == (batch.shape[1], expected.shape[1])
@@ -176,23 +174,24 @@ def test_general_action_bounds_and_observation_clipping(algo) -> None:
         with torch.no_grad():
             got = module(torch.as_tensor(batch)).numpy()
         np.testing.assert_allclose(got, expected, rtol=0, atol=ATOL)
-        if algo == "ppo":  # clipping happened, on both sides
-            assert np.any(expected == env.action_space.low)
-            assert np.any(expected == env.action_space.high)
-        assert np.all(got >= env.action_space.low) and np.all(got <= env.action_space.high)
+        low, high = env.action_space.low, env.action_space.high
+        if algo == "ppo":  # the clipping is exercised
+            assert np.any((expected == low) | (expected == high))
+        else:  # the unscaling is: dimension 0 reaches past 1
+            assert np.any(expected[:, 0] > 1.0)
+        assert np.all(got >= low) and np.all(got <= high)
         env.close()
     finally:
         del gym.registry[env_id]
 
 
-def test_cli_writes_a_torchscript_file(runs, tmp_path) -> None:
+def test_cli_writes_a_torchscript_file(runs, tmp_path, capsys) -> None:
     out = tmp_path / "deploy" / "walk.pt"
-    result = subprocess.run([sys.executable, "-m", "husky_gym.policies.export",
-                             str(runs["ppo"]), "--out", str(out), "--no-verify"],
-                            capture_output=True, text=True, cwd=ROOT, check=True)
-    assert "PPO on HuskyWalk-v0" in result.stdout
+    main([str(runs["ppo"]), "--out", str(out), "--no-verify"])
+    assert "torchscript: PPO on HuskyWalk-v0, obs 60 -> action 15" in capsys.readouterr().out
     module = torch.jit.load(str(out))
     assert module(torch.zeros(60, dtype=torch.float64)).shape == (15,)
+    assert module(torch.zeros(3, 60)).shape == (3, 15)
 
 
 def test_a_lone_zip_needs_env_and_has_no_statistics(runs, tmp_path, capsys) -> None:

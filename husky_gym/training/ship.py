@@ -1,0 +1,177 @@
+"""Ship a trained run inside the package: ``python -m husky_gym.training.ship RUN --name NAME``.
+
+Copies the run's chosen model (its best model by evaluation return if present, else the final
+one) with its VecNormalize statistics, ``config.yml``, ``args.yml``, ``command.txt`` and
+``evaluations.npz`` into ``husky_gym/agents/NAME/``, draws ``learning_curve.png`` (evaluation
+return and success rate against env steps, for the run and any ``--seed-runs`` of the same
+recipe) and writes the model card ``README.md`` from what the run recorded. Sections measured
+afterwards (the evaluation tables) are appended with ``--append FILE.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from husky_gym.policies.shipped import AGENTS_DIR
+
+_NAME = re.compile(r"[a-z0-9][a-z0-9+-]*")
+_COPIED = ("config.yml", "args.yml", "command.txt", "evaluations.npz")
+
+
+def chosen_model(run: Path) -> tuple[Path, Path | None, str]:
+    """(model zip, its statistics or None, which) of a run folder."""
+    for model, stats, which in (("best_model.zip", "best_vecnormalize.pkl", "best"),
+                                ("model.zip", "vecnormalize.pkl", "final")):
+        if (run / model).is_file():
+            s = run / stats
+            return run / model, (s if s.is_file() else None), which
+    raise ValueError(f"{run} holds neither best_model.zip nor model.zip")
+
+
+def learning_curve(run: Path, max_steps: int) -> dict[str, np.ndarray]:
+    """Evaluation steps, mean return and success rate (episodes that reached the time limit)."""
+    data = np.load(run / "evaluations.npz")
+    lengths = np.asarray(data["ep_lengths"])
+    return {"steps": np.asarray(data["timesteps"]),
+            "return": np.asarray(data["results"]).mean(axis=1),
+            "success": (lengths >= max_steps).mean(axis=1)}
+
+
+def wall_time_s(run: Path) -> float:
+    """Training wall time from the run's files: args.yml is written first, the last
+    checkpoint or final model last (a resumed run counts its pauses too)."""
+    start = (run / "args.yml").stat().st_mtime
+    ends = [p.stat().st_mtime for p in [run / "model.zip", *run.glob("checkpoints/*.zip")]
+            if p.is_file()]
+    return max(ends, default=start) - start
+
+
+def plot_learning_curves(runs: list[Path], max_steps: int, out: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for run in runs:
+        curve = learning_curve(run, max_steps)
+        seed = yaml.safe_load((run / "args.yml").read_text()).get("seed")
+        label = f"seed {seed}" + (" (shipped)" if run == runs[0] else "")
+        ax_r.plot(curve["steps"], curve["return"], marker=".", label=label)
+        ax_s.plot(curve["steps"], 100 * curve["success"], marker=".", label=label)
+    ax_r.set(xlabel="env steps", ylabel="mean evaluation return", title=title)
+    ax_s.set(xlabel="env steps", ylabel="evaluation success %", ylim=(-5, 105))
+    for ax in (ax_r, ax_s):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_steps: int) -> str:
+    args = yaml.safe_load((run / "args.yml").read_text())
+    config = yaml.safe_load((run / "config.yml").read_text())
+    command = (run / "command.txt").read_text().strip()
+    curve = learning_curve(run, max_steps)
+    best = int(np.argmax(curve["return"]))
+    n_eval = np.load(run / "evaluations.npz")["ep_lengths"].shape[1]
+    lines = [
+        f"# {name}",
+        "",
+        f"{args['algo'].upper()} on `{args['env']}`, shipped with husky-gym: "
+        f"`husky_gym.policies.make(\"{name}\", env)` or `evaluate.py --policies {name}`; "
+        "the env is made with the kwargs below (evaluate.py does this itself).",
+        "",
+        "## Training",
+        "",
+        f"- command: `{command}`",
+        f"- env steps: {int(config['n_timesteps']):,}; training seed {args['seed']}",
+        f"- wall time: {wall_time_s(run) / 60:.0f} min on the 2-core reference machine "
+        "(from the run's file times; two runs shared the machine)",
+        f"- shipped model: the run's {which} model (highest mean evaluation return, "
+        f"{curve['return'][best]:.0f} at {int(curve['steps'][best]):,} steps, evaluation "
+        f"success {100 * curve['success'][best]:.0f} % of {n_eval} episodes)",
+        "",
+        "Env kwargs it was trained with:",
+        "",
+        "```yaml",
+        yaml.safe_dump(config.get("env_kwargs") or {}, sort_keys=False).strip(),
+        "```",
+        "",
+        "Hyperparameters (`config.yml`):",
+        "",
+        "```yaml",
+        yaml.safe_dump({k: v for k, v in config.items() if k != "env_kwargs"},
+                       sort_keys=False).strip(),
+        "```",
+        "",
+        "![learning curve](learning_curve.png)",
+        "",
+    ]
+    if seed_runs:
+        lines += ["Other seeds of the same recipe are drawn in the curve: "
+                  + ", ".join(f"seed {yaml.safe_load((r / 'args.yml').read_text())['seed']}"
+                              for r in seed_runs) + ".", ""]
+    return "\n".join(lines)
+
+
+def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
+         agents_dir: Path = AGENTS_DIR) -> Path:
+    if not _NAME.fullmatch(name):
+        raise ValueError(f"name must be lower-case letters, digits, '-' or '+', got {name!r}")
+    model, stats, which = chosen_model(run)
+    for f in _COPIED:
+        if not (run / f).is_file():
+            raise ValueError(f"{run} has no {f}: is it a run folder of train.py?")
+    import gymnasium as gym
+
+    import husky_gym  # noqa: F401
+
+    env_id = yaml.safe_load((run / "args.yml").read_text())["env"]
+    max_steps = int(gym.spec(env_id).max_episode_steps)
+    dest = agents_dir / name
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    shutil.copy2(model, dest / "model.zip")
+    if stats is not None:
+        shutil.copy2(stats, dest / "vecnormalize.pkl")
+    for f in _COPIED:
+        shutil.copy2(run / f, dest / f)
+    plot_learning_curves([run, *seed_runs], max_steps, dest / "learning_curve.png",
+                         f"{name} on {env_id}")
+    card = model_card(name, run, which, seed_runs, max_steps)
+    for extra in append:
+        card += "\n" + extra.read_text().strip() + "\n"
+    (dest / "README.md").write_text(card)
+    return dest
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m husky_gym.training.ship", description=__doc__)
+    p.add_argument("run", type=Path, help="run folder written by train.py")
+    p.add_argument("--name", required=True, help="shipped name, e.g. ppo-narrowpath-push")
+    p.add_argument("--seed-runs", nargs="*", type=Path, default=[],
+                   help="other seeds of the same recipe, drawn in the learning curve")
+    p.add_argument("--append", nargs="*", type=Path, default=[],
+                   help="Markdown files appended to the card (evaluation tables)")
+    p.add_argument("--agents-dir", type=Path, default=AGENTS_DIR)
+    a = p.parse_args(argv)
+    try:
+        dest = ship(a.run, a.name, a.seed_runs, a.append, a.agents_dir)
+    except (ValueError, FileNotFoundError) as err:
+        sys.exit(f"ship: error: {err}")
+    print(f"shipped {a.run} as {a.name}: {dest}")
+
+
+if __name__ == "__main__":
+    main()
