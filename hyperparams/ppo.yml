@@ -33,12 +33,13 @@ HuskyNarrowPathPush-v0:
 # The pushed narrow path, learned with domain randomisation (friction, trunk mass, thrust gain,
 # beam width) on top of the roll PID, with a cone cost five times the env's default so the
 # agent does not buy speed by skating (the narrow-path agent's cone-violation rate was 0.72).
-# Initial action noise log_std -3.5 (std 0.03): i.i.d. foot-residual noise of std 0.08 (2.4 mm
-# per step) alone took the zero action's success on this env from 6/10 to 0/10.
+# Foot residuals scaled to 1 cm: i.i.d. residual noise of std 0.08 at the default 3 cm scale
+# (2.4 mm per step) took the zero action's success on this env from 6/10 to 0/10, and a run
+# with the 3 cm scale and log_std -3.5 fell from 80 % to 20-30 % evaluation success by 240k
+# steps while this one rose to 80-90 %.
 HuskyNarrowPathPush-v1:
   <<: *husky-ppo
   n_timesteps: !!float 1.2e6
-  policy_kwargs: "dict(log_std_init=-3.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
   env_kwargs:
     base_thrust: pid
     cone_cost_weight: 0.5
@@ -46,3 +47,4 @@ HuskyNarrowPathPush-v1:
     trunk_mass_range: [0.9, 1.1]
     thrust_gain_range: [0.9, 1.1]
     beam_width_range: [0.9, 1.1]
+    residual_scale: [0.01, 0.01, 0.01]
