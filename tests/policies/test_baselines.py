@@ -69,8 +69,10 @@ def test_mpc_policy_equals_the_env_s_own_mpc_base() -> None:
 
 
 def test_policies_act_inside_the_action_space() -> None:
-    env = gym.make("HuskyNarrowPathPush-v0")
+    plain = gym.make("HuskyNarrowPathPush-v1")
+    with_speed = gym.make("HuskyNarrowPathPush-v1", speed_action=True)
     for name in policies.BASELINES:
+        env = with_speed if name.endswith("+erg") else plain
         policy = policies.make(name, env)
         obs, info = env.reset(seed=0)
         for _ in range(20):
