@@ -91,17 +91,21 @@ _ROLL_SHARE = 0.8  # wrench mode: share of the reachable (Mx, My) diamond given 
 
 
 def default_params() -> MPCParams:
-    """The tuned defaults (on HuskyNarrowPathPush-v0; ``benchmarks/mpc_vs_pid.py``).
+    """The tuned defaults (``benchmarks/mpc_vs_pid.py``, README).
 
     Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight
     (horizons 15 and 20 gave the same roll, dt 20 ms slightly worse); state weights on
     (phi, pitch, w_x, w_y), input weights on the (Fz, Mx, My) deviation from the bias wrench.
-    R_Fz = 2e-3 lets the MPC raise Fz (to 40 N under a push) for roll authority: 2e-4 and 2e-2
-    gave more roll, 1.0 (Fz pinned at the bias) lost the robot in roll. No OSQP time limit, so
-    results do not depend on the machine's load; the iteration limit bounds a solve instead.
-    The wrench bounds matter only for ``inputs="wrench"``.
+
+    R_Fz = 0.2 keeps the total thrust near the bias under a push. Thrust unloads the feet, and
+    the loaded feet's friction is what stops the sideways drift a push gives the robot: on
+    HuskyNarrowPathPush-v1 (seeds 0-19) R_Fz = 2e-3, which let the MPC raise Fz to about 40 N
+    for roll authority, survived 50 % of the episodes (RMS roll 0.70 deg), 2e-2 55 %
+    (0.54 deg), 0.1 90 % (0.61), 0.2 95 % (0.64), 0.5 90 % (0.67), 1.0 95 % (0.69). No OSQP
+    time limit, so results do not depend on the machine's load; the iteration limit bounds a
+    solve instead. The wrench bounds matter only for ``inputs="wrench"``.
     """
-    return MPCParams(horizon=10, dt_s=0.01, q=(2000.0, 50.0, 20.0, 1.0), r=(2e-3, 0.1, 1.0),
+    return MPCParams(horizon=10, dt_s=0.01, q=(2000.0, 50.0, 20.0, 1.0), r=(0.2, 0.1, 1.0),
                      u_min=(0.0, -6.0, -4.8), u_max=(80.0, 6.0, 4.8), time_limit_s=None,
                      max_iter=2000, eps_abs=1e-3, eps_rel=1e-3)
 
