@@ -35,37 +35,26 @@ def test_open_loop_falls_off_the_narrow_path() -> None:
                                                 "trunk_contact")
 
 
-def test_pid_policy_equals_the_env_s_own_pid_base() -> None:
-    a = gym.make("HuskyNarrowPath-v0", action_mode="wrench", reset_noise_scale=0.0)
-    b = gym.make("HuskyNarrowPath-v0", action_mode="wrench", reset_noise_scale=0.0,
-                 base_thrust="pid")
-    pid = policies.make("pid", a)
+# The MPC's thrust matches up to OSQP's tolerance and the action's float32 rounding.
+@pytest.mark.parametrize(("name", "env_id", "steps", "atol"),
+                         [("pid", "HuskyNarrowPath-v0", 50, 1e-6),
+                          ("mpc", "HuskyNarrowPathPush-v1", 300, 2e-3)])
+def test_policy_equals_the_env_s_own_base_thrust(name: str, env_id: str, steps: int,
+                                                 atol: float) -> None:
+    a = gym.make(env_id, action_mode="wrench", reset_noise_scale=0.0)
+    b = gym.make(env_id, action_mode="wrench", reset_noise_scale=0.0, base_thrust=name)
+    policy = policies.make(name, a)
     obs_a, info_a = a.reset(seed=0)
     b.reset(seed=0)
-    pid.reset(0)
-    for _ in range(50):
-        obs_a, _, _, _, info_a = a.step(pid.act(obs_a, info_a))
+    policy.reset(0)
+    for _ in range(steps):
+        obs_a, _, terminated, _, info_a = a.step(policy.act(obs_a, info_a))
         _, _, _, _, info_b = b.step(np.zeros(3, dtype=np.float32))
+        assert not terminated
         np.testing.assert_allclose(info_a["thrust_command"], info_b["thrust_command"],
-                                   atol=1e-6)
-
-
-def test_mpc_policy_equals_the_env_s_own_mpc_base() -> None:
-    a = gym.make("HuskyNarrowPathPush-v0", action_mode="wrench", reset_noise_scale=0.0)
-    b = gym.make("HuskyNarrowPathPush-v0", action_mode="wrench", reset_noise_scale=0.0,
-                 base_thrust="mpc")
-    mpc = policies.make("mpc", a)
-    obs_a, info_a = a.reset(seed=0)
-    b.reset(seed=0)
-    mpc.reset(0)
-    for _ in range(300):
-        obs_a, _, term, _, info_a = a.step(mpc.act(obs_a, info_a))
-        _, _, _, _, info_b = b.step(np.zeros(3, dtype=np.float32))
-        assert not term
-        # Equal up to OSQP's tolerance and the action's float32 rounding.
-        np.testing.assert_allclose(info_a["thrust_command"], info_b["thrust_command"],
-                                   atol=2e-3)
-    assert b.unwrapped.mpc.episode_fallbacks == 0
+                                   atol=atol)
+    if name == "mpc":
+        assert b.unwrapped.mpc.episode_fallbacks == 0
 
 
 def test_policies_act_inside_the_action_space() -> None:
