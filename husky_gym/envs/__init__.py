@@ -10,7 +10,7 @@ import gymnasium as gym
 CONTROL_HZ = 100  # default frame_skip 5 x 2 ms
 EPISODE_S = 10.0
 # Lateral pushes at the trunk every 2-4 s. v1: 8-12 N for 0.1 s (0.8-1.2 N s), around the
-# impulse (~1 N s) at which the PID and the MPC survive half the time. v0: 20-30 N for 0.1-0.2 s,
+# impulse (~1 N s) at which the roll PID survives about half the time. v0: 20-30 N for 0.1-0.2 s,
 # the thesis-sized pushes that carry every controller measured off the beam (README).
 PUSHES = {"push_magnitude": (8.0, 12.0), "push_duration": (0.1, 0.1),
           "push_interval": (2.0, 4.0)}

@@ -74,7 +74,7 @@ class HuskyEnv(gym.Env):
     ``max_roll``, or a foot dropped off the beam. Truncation at 10 s is the registered TimeLimit.
 
     ## Version history
-    - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the baselines survive
+    - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the roll PID survives
       part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
       beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more).
     - v0: initial release.
