@@ -19,16 +19,19 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job: the thesis' gait with the roll PID on both scenes, then PPO trained on the narrow
-# path (about 15 minutes on 2 cores) and evaluated against the baselines on identical seeds.
+# path (about 15 minutes on 2 cores) and evaluated with the shipped push agent against the
+# baselines on identical seeds.
 DEMO_STEPS ?= 300000
 DEMO_EPISODES ?= 20
+# Domain randomisation off for everyone: the shipped agent was trained with it.
+NOMINAL := "friction_range=(1.0,1.0)" "trunk_mass_range=(1.0,1.0)" "thrust_gain_range=(1.0,1.0)" "beam_width_range=(1.0,1.0)"
 demo: $(STAMP)
 	mkdir -p results
 	$(PY) -m husky_gym.locomotion.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
 	$(PY) -m husky_gym.locomotion.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
 	$(PY) train.py --algo ppo --env HuskyNarrowPath-v0 --timesteps $(DEMO_STEPS) --run-dir results/demo_runs --no-progress-bar --verbose 0
-	$(PY) evaluate.py --policies open-loop pid mpc results/demo_runs/ppo/HuskyNarrowPath-v0_1 --envs HuskyNarrowPath-v0 HuskyNarrowPathPush-v0 --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPath-v0_1 --envs HuskyNarrowPath-v0 HuskyNarrowPathPush-v1 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 
 test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py

@@ -30,18 +30,20 @@ HuskyNarrowPathPush-v0:
   env_kwargs:
     base_thrust: pid
 
-# The pushed narrow path, learned with domain randomisation (friction, trunk mass, thrust gain,
-# beam width) on top of the roll PID, with a cone cost five times the env's default so the
+# The pushed narrow path: the shipped agent's recipe (husky_gym/agents/ppo-narrowpath-push).
+# A residual on top of the thrust MPC (base_thrust: mpc), with domain randomisation (friction,
+# trunk mass, thrust gain, beam width) and a cone cost five times the env's default, so the
 # agent does not buy speed by skating (the narrow-path agent's cone-violation rate was 0.72).
 # Foot residuals scaled to 1 cm: i.i.d. residual noise of std 0.08 at the default 3 cm scale
 # (2.4 mm per step) took the zero action's success on this env from 6/10 to 0/10, and a run
 # with the 3 cm scale and log_std -3.5 fell from 80 % to 20-30 % evaluation success by 240k
-# steps while this one rose to 80-90 %.
+# steps while the 1 cm one rose to 80-90 %. The same recipe on top of the roll PID
+# (base_thrust: pid, 1.2M steps) is the README's pid-residual comparison.
 HuskyNarrowPathPush-v1:
   <<: *husky-ppo
-  n_timesteps: !!float 1.2e6
+  n_timesteps: !!float 6e5
   env_kwargs:
-    base_thrust: pid
+    base_thrust: mpc
     cone_cost_weight: 0.5
     friction_range: [0.7, 1.3]
     trunk_mass_range: [0.9, 1.1]

@@ -93,10 +93,13 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
         "",
         "## Training",
         "",
-        f"- command: `{command}`",
+        f"- command run: `{command}`",
+        f"- to reproduce (the repo's `hyperparams/{args['algo']}.yml` entry for the id): "
+        f"`python train.py --algo {args['algo']} --env {args['env']} --seed {args['seed']} "
+        f"--eval-freq {args['eval_freq']} --eval-episodes {args['eval_episodes']}`",
         f"- env steps: {int(config['n_timesteps']):,}; training seed {args['seed']}",
-        f"- wall time: {wall_time_s(run) / 60:.0f} min on the 2-core reference machine "
-        "(from the run's file times; two runs shared the machine)",
+        f"- wall time: {wall_time_s(run) / 60:.0f} min on a 2-core machine (from the run's "
+        "file times)",
         f"- shipped model: the run's {which} model (highest mean evaluation return, "
         f"{curve['return'][best]:.0f} at {int(curve['steps'][best]):,} steps, evaluation "
         f"success {100 * curve['success'][best]:.0f} % of {n_eval} episodes)",

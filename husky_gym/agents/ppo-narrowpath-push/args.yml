@@ -1,0 +1,16 @@
+env: HuskyNarrowPathPush-v1
+algo: ppo
+timesteps: null
+n_envs: null
+vec_env: dummy
+seed: 3
+env_kwargs: {}
+hyperparams: /work/runs/ppo_recipe_c.yml
+run_dir: /work/runs/push_ppo_c
+resume: null
+device: auto
+eval_freq: 50000
+eval_episodes: 10
+checkpoint_freq: 50000
+progress_bar: false
+verbose: 1
