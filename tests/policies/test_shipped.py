@@ -48,7 +48,10 @@ def test_shipped_agent_loads_by_name_and_acts(name: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", AGENTS)
 def test_shipped_agent_succeeds_on_ten_seeded_episodes(name: str) -> None:
-    env = gym.make(_env_id(name), **training_env_kwargs(name))
+    """On its env as benchmarked: the training kwargs with domain randomisation off."""
+    nominal = {k: (1.0, 1.0) for k in ("friction_range", "trunk_mass_range",
+                                       "thrust_gain_range", "beam_width_range")}
+    env = gym.make(_env_id(name), **{**training_env_kwargs(name), **nominal})
     agent = policies.make(name, env)
     failures = []
     for seed in range(10):
@@ -56,3 +59,24 @@ def test_shipped_agent_succeeds_on_ten_seeded_episodes(name: str) -> None:
         if not episode.success:
             failures.append((seed, episode.failure))
     assert not failures, f"{name} failed on {failures}"
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_shipped_agent_exports_to_torchscript_with_the_same_actions(name: str, tmp_path) -> None:
+    import torch
+
+    from husky_gym.policies.export import export
+
+    path = export(name, tmp_path / "actor.pt", verify=False)
+    module = torch.jit.load(str(path))
+    env = gym.make(_env_id(name), **training_env_kwargs(name))
+    agent = policies.make(name, env)
+    obs, info = env.reset(seed=1)
+    for _ in range(40):
+        expected = agent.act(obs, info)
+        with torch.no_grad():
+            got = module(torch.as_tensor(obs[None])).numpy()[0]
+        np.testing.assert_allclose(got, expected, atol=1e-5)
+        obs, _, terminated, _, info = env.step(expected)
+        if terminated:
+            break
