@@ -25,19 +25,19 @@ HuskyNarrowPathPush-v0:
   env_kwargs:
     base_thrust: pid
 
-# The pushed narrow path with domain randomisation on top of the roll PID (as PPO's entry).
+# The pushed narrow path with domain randomisation on top of the thrust MPC (as PPO's entry).
 # Foot-residual noise is what breaks the gait here (i.i.d. 2.4 mm per step took the zero
 # action's success from 6/10 to 0/10), so the residuals are scaled to 1 cm, the initial
 # policy std is e^-3 and the entropy coefficient starts at 0.01 (auto-tuned from there).
 HuskyNarrowPathPush-v1:
   <<: *husky-sac
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 2e5
   normalize: "dict(norm_obs=True, norm_reward=False)"
   ent_coef: 'auto_0.01'
   learning_starts: 10000
   policy_kwargs: "dict(log_std_init=-3, net_arch=[256, 256])"
   env_kwargs:
-    base_thrust: pid
+    base_thrust: mpc
     cone_cost_weight: 0.5
     residual_scale: [0.01, 0.01, 0.01]
     friction_range: [0.7, 1.3]
