@@ -50,6 +50,7 @@ class EnvConfig:
     # termination
     max_roll: float = 0.6  # rad
     min_trunk_clearance: float = 0.3  # m above the surface the robot started on
+    max_trunk_rise: float = 0.15  # m above the standing height: higher, the thrust lifted it off
     # reset and realism, all seeded from reset(seed=...)
     reset_noise_scale: float = 0.01  # rad on joints, rad/s on joint velocities
     push_magnitude: Range = (0.0, 0.0)  # N, lateral, random sign
@@ -101,6 +102,7 @@ class EnvConfig:
             _number(name, getattr(self, name), low=0.0)
         _number("max_roll", self.max_roll, low=0.0, high=math.pi, low_open=True)
         _number("min_trunk_clearance", self.min_trunk_clearance, low=0.0)
+        _number("max_trunk_rise", self.max_trunk_rise, low=0.0, low_open=True)
         _number("rope_fraction", self.rope_fraction, low=0.0, high=1.0)
         _range("push_magnitude", self.push_magnitude, low=0.0)
         _range("push_duration", self.push_duration, low=0.0)

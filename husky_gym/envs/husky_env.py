@@ -29,7 +29,8 @@ from husky_gym.sim import HuskySim
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; TimeLimit truncates
 _BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
-FAILURES = ("physics_diverged", "trunk_low", "trunk_contact", "roll_limit", "left_beam")
+FAILURES = ("physics_diverged", "trunk_low", "trunk_high", "trunk_contact", "roll_limit",
+            "left_beam")
 REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate")
 _REWARD_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
 
@@ -70,13 +71,17 @@ class HuskyEnv(gym.Env):
 
     ## Episode end
     Terminated with ``info["failure"]`` in ``FAILURES``: the state diverged, the trunk fell
-    below ``min_trunk_clearance``, trunk or propulsion unit touched the scene, |roll| passed
-    ``max_roll``, or a foot dropped off the beam. Truncation at 10 s is the registered TimeLimit.
+    below ``min_trunk_clearance``, rose more than ``max_trunk_rise`` above its standing height
+    (the four EDFs can lift 80 N against the robot's 43 N: a walking env is not a flying one),
+    trunk or propulsion unit touched the scene, |roll| passed ``max_roll``, or a foot dropped
+    off the beam. Truncation at 10 s is the registered TimeLimit.
 
     ## Version history
     - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the roll PID survives
       part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
-      beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more).
+      beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more),
+      and the episode ends when the thrust lifts the trunk ``max_trunk_rise`` above its
+      standing height (``trunk_high``; before, a policy could fly along the path).
     - v0: initial release.
     """
 
@@ -104,6 +109,8 @@ class HuskyEnv(gym.Env):
         self._wrench_scale = np.asarray(cfg.wrench_scale, dtype=float)
         self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
         self.on_path = cfg.scene == "beam"
+        self._max_trunk_z = (self.scene.support_height_m + self.robot.stance_height_m
+                             + cfg.max_trunk_rise)
         self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path))
         self.observation_structure = dict(self.layout.structure)
         self.observation_units = dict(self.layout.units)
@@ -339,8 +346,11 @@ class HuskyEnv(gym.Env):
 
     def _failure(self, measured: dict[str, Any]) -> str | None:
         support = self.scene.support_height_m
-        if measured["position"][2] < support + self.config.min_trunk_clearance:
+        z = measured["position"][2]
+        if z < support + self.config.min_trunk_clearance:
             return "trunk_low"
+        if z > self._max_trunk_z:
+            return "trunk_high"
         if measured["trunk_contact"]:
             return "trunk_contact"
         if abs(measured["rpy"][0]) > self.config.max_roll:

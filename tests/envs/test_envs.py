@@ -228,3 +228,19 @@ def test_beam_width_is_randomised_per_episode_and_seeded() -> None:
     assert env.unwrapped.sim.beam_width() == widths[3]
     with pytest.raises(ValueError, match="beam_width_range"):
         gym.make("HuskyWalk-v0", beam_width_range=(0.8, 1.2))
+
+
+def test_thrust_that_lifts_the_robot_off_ends_the_episode() -> None:
+    """80 N of thrust against 43 N of weight: the robot flies, and the episode ends."""
+    env = gym.make("HuskyNarrowPath-v0", action_mode="wrench", bias_thrust=20.0)
+    husky = env.unwrapped
+    obs, info = env.reset(seed=0)
+    standing = husky.sim.trunk_position()[2] - husky.scene.support_height_m
+    assert standing == pytest.approx(husky.robot.stance_height_m, abs=0.03)
+    for _ in range(300):
+        obs, _, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
+        if terminated:
+            break
+    assert terminated and info["failure"] == "trunk_high", info.get("failure")
+    with pytest.raises(ValueError, match="max_trunk_rise"):
+        gym.make("HuskyNarrowPath-v0", max_trunk_rise=0.0)
