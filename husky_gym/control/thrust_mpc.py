@@ -232,7 +232,6 @@ class ThrustMPC:
         self.nx, self.nu = N_ATTITUDE + (nu if self.model_lag else 0), nu
 
         # The construction-time model: level attitude, bias thrust.
-        self._drift0 = np.zeros(N_ATTITUDE)
         lin = linearize_attitude(self.hrom, self._x_level, u_ref, self._feet, inputs=inputs)
         self._drift0 = lin.z_dot0  # the legs hold the bias's small pitch moment about the CoM
         a_c, b_c, c_att = self._attitude_rows(lin, phi=0.0)
