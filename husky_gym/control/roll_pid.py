@@ -29,6 +29,22 @@ def inverted_pendulum_roll(com_world: np.ndarray, support_world: np.ndarray) -> 
     return math.atan2(-dy, dz)
 
 
+def inverted_pendulum_roll_rate(com_world: np.ndarray, com_velocity: np.ndarray,
+                                support_world: np.ndarray, support_velocity: np.ndarray) -> float:
+    """Time derivative of ``inverted_pendulum_roll``, rad/s (0 when CoM and support coincide).
+
+    With d = CoM - support in the y-z plane and its rate d': (-d'_y d_z + d_y d'_z) / |d|^2.
+    This is the rate of the lean, which on compliant legs is not the trunk's roll rate: a push
+    moves the CoM sideways over the feet while the trunk rotates much less.
+    """
+    dy = float(com_world[1] - support_world[1])
+    dz = float(com_world[2] - support_world[2])
+    vy = float(com_velocity[1] - support_velocity[1])
+    vz = float(com_velocity[2] - support_velocity[2])
+    norm2 = dy * dy + dz * dz
+    return (dy * vz - vy * dz) / norm2 if norm2 > 0.0 else 0.0
+
+
 @dataclass(frozen=True)
 class RollPIDGains:
     """Gains of the roll PID; the output u is the right-minus-left total thrust, N."""

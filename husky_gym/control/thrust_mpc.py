@@ -9,13 +9,22 @@ as a policy over the env's wrench action. Nothing here touches MuJoCo.
 
 State (the first four are ``linearize``'s attitude error-state)::
 
-    z = (phi [rad], pitch [rad], w_x [rad/s], w_y [rad/s] [, produced thrust])
+    z = (phi [rad], pitch [rad], phi_dot [rad/s], w_y [rad/s] [, produced thrust])
 
 phi is the inverted-pendulum roll error (lean of the support-feet -> CoM line, the balance
-quantity on a beam; the env's ``info["roll_error"]``) in place of the trunk roll; pitch and the
-body rates are the trunk's. With ``model_lag=True`` the state also holds the thrust the EDFs
-produce now, because the EDFs follow their command with a first-order lag (``thrust_lag``,
-60 ms: six control steps), which the controller must plan through.
+quantity on a beam; the env's ``info["roll_error"]``) in place of the trunk roll, and phi_dot
+its rate (``info["roll_error_rate"]``: the CoM's velocity relative to the support feet) in
+place of the trunk's roll rate w_x; pitch and w_y are the trunk's. On the robot's compliant
+legs the two rates differ: a push moves the CoM sideways over the feet while the trunk
+rotates far less (right after a 10 N push the lean rate is about 0.3 rad/s while the gyro
+reads near 0), and a controller fed the gyro sees a steady lean that is in fact falling. On
+HuskyNarrowPathPush-v1 (seeds 0-19, default weights) the lean rate lowered the mean episode
+RMS roll from 0.64 to 0.53 deg at the same 95 % success (the roll PID fed the lean rate did
+worse than with its gyro: 40 % success, 0.90 deg against 55 %, 0.75 deg).
+
+With ``model_lag=True`` the state also holds the thrust the EDFs produce now, because the EDFs
+follow their command with a first-order lag (``thrust_lag``, 60 ms: six control steps), which
+the controller must plan through.
 
 Model
 -----
@@ -68,6 +77,27 @@ roll authority.
 
 The first planned input comes out as four EDF forces; in wrench mode the CoM wrench is
 allocated (exactly: the box lies inside the reachable set).
+
+Trunk levelling
+---------------
+phi = 0 puts the CoM over the support feet, but the trunk then sits at a small roll that
+depends on where the gait puts the feet (about +0.14 deg on average under the v1 pushes). A
+slow outer loop moves the phi reference to level the trunk on average::
+
+    phi_ref = clip(-k_level * integral(trunk roll dt), -limit, +limit)
+
+(k_level = 0.05 1/s, limit 0.01 rad: holding that lean costs at most m g h 0.01 = 0.21 N m of
+roll torque; the integral is clamped at limit / k_level). Measured on HuskyNarrowPathPush-v1,
+mean episode RMS trunk roll and success, seeds 0-19 | seeds 20-99:
+
+    k_level 0 (off)            0.534 deg 95 % | 0.540 deg 86 %
+    k_level 0.05 (default)     0.519 deg 95 % | 0.523 deg 85 %
+    k_level 0.2, limit 0.003   0.505 deg 95 % | 0.513 deg 79 %
+    k_level 0.2                0.481 deg 95 % | 0.492 deg 74 %
+
+A faster loop levels the trunk better but holds the lean it learnt during a push for longer
+after it, and the robot drifts off the beam more often. ``thrust(z, roll)`` runs it; without
+the trunk roll (``roll=None``) the reference stays where it is.
 """
 
 from __future__ import annotations
@@ -85,7 +115,7 @@ from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, is_finite_number
 
 INPUT_SPACES = ("edf", "wrench")
 DISCRETIZATIONS = ("zoh", "euler")
-N_ATTITUDE = 4  # (phi, pitch, w_x, w_y)
+N_ATTITUDE = 4  # (phi, pitch, phi_dot, w_y)
 _TWIST_WEIGHT = 1e-4  # 1/N^2 on the EDF pattern that leaves (Fz, Mx, My) unchanged
 _ROLL_SHARE = 0.8  # wrench mode: share of the reachable (Mx, My) diamond given to roll
 
@@ -95,7 +125,7 @@ def default_params() -> MPCParams:
 
     Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight
     (horizons 15 and 20 gave the same roll, dt 20 ms slightly worse); state weights on
-    (phi, pitch, w_x, w_y), input weights on the (Fz, Mx, My) deviation from the bias wrench.
+    (phi, pitch, phi_dot, w_y), input weights on the (Fz, Mx, My) deviation from the bias wrench.
 
     R_Fz = 0.2 keeps the total thrust near the bias under a push. Thrust unloads the feet, and
     the loaded feet's friction is what stops the sideways drift a push gives the robot: on
@@ -173,6 +203,11 @@ class ThrustMPC:
         discretization: ``"zoh"`` (exact) or ``"euler"`` (the thesis' explicit Euler).
         relinearize: linearise about the measured state at every update (the thesis' scheme)
             instead of once at construction.
+        level_gain_per_s: k_level of the trunk-levelling loop (module doc), 1/s, >= 0; 0 keeps
+            the phi reference at 0.
+        level_limit_rad: the largest |phi reference| the levelling loop may set, rad, >= 0.
+        control_period_s: time between two ``thrust`` calls, s, for the levelling integral;
+            None = the model's step ``params.dt_s``.
 
     Attributes:
         diagnostics: ``MPCDiagnostics`` of the last solve (None before the first).
@@ -181,12 +216,15 @@ class ThrustMPC:
             ``episode_fallbacks`` counts them since the last ``reset``.
         last_wrench: (Fz, Mx, My) about the CoM of the last first input, N and N m.
         a, b, c: the discrete model of the last update (of construction before the first).
+        phi_reference: the levelling loop's phi reference of the last update, rad.
     """
 
     def __init__(self, robot: RobotParams, bias_thrust_n: float, thrust_lag_s: float,
                  params: MPCParams | None = None, *, inputs: str = "edf",
                  pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
-                 relinearize: bool = False) -> None:
+                 relinearize: bool = False, level_gain_per_s: float = 0.05,
+                 level_limit_rad: float = 0.01,
+                 control_period_s: float | None = None) -> None:
         if inputs not in INPUT_SPACES:
             raise ValueError(f"inputs must be one of {INPUT_SPACES}, got {inputs!r}")
         if discretization not in DISCRETIZATIONS:
@@ -194,7 +232,7 @@ class ThrustMPC:
                              f"got {discretization!r}")
         params = default_params() if params is None else params
         if params.nx != N_ATTITUDE or params.nu != 3:
-            raise ValueError(f"params must weigh the 4 attitude states (phi, pitch, w_x, w_y) "
+            raise ValueError(f"params must weigh the 4 attitude states (phi, pitch, phi_dot, w_y) "
                              f"and the 3 wrench inputs (Fz, Mx, My), got nx={params.nx}, "
                              f"nu={params.nu}")
         self.max_thrust = float(robot.thruster.max_thrust_n)
@@ -203,6 +241,17 @@ class ThrustMPC:
                              f"got {bias_thrust_n!r}")
         if not (is_finite_number(thrust_lag_s) and thrust_lag_s >= 0.0):
             raise ValueError(f"thrust_lag_s must be a finite number >= 0 s, got {thrust_lag_s!r}")
+        for name, value in (("level_gain_per_s", level_gain_per_s),
+                            ("level_limit_rad", level_limit_rad)):
+            if not (is_finite_number(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        period = params.dt_s if control_period_s is None else control_period_s
+        if not (is_finite_number(period) and period > 0.0):
+            raise ValueError(f"control_period_s must be a finite number > 0 s, got {period!r}")
+        self.control_period = float(period)
+        self.level_gain = float(level_gain_per_s)
+        self.level_limit = float(level_limit_rad)
+        self._roll_integral = 0.0
         self.inputs, self.pendulum = inputs, bool(pendulum)
         self.discretization = discretization
         self.relinearize = bool(relinearize)
@@ -268,7 +317,7 @@ class ThrustMPC:
     # -- the model -------------------------------------------------------------------------------
 
     def _attitude_rows(self, lin, phi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Continuous z_dot = a z + b u + c of (phi, pitch, w_x, w_y) from a linearisation.
+        """Continuous z_dot = a z + b u + c of (phi, pitch, phi_dot, w_y) from a linearisation.
 
         The legs are taken to hold the free-flight drift at the level attitude and bias thrust
         (``_drift0``, the bias's small pitch moment about the CoM), so the bias is the
@@ -307,7 +356,10 @@ class ThrustMPC:
         return disc(a_full, b_full, c_full, float(self.user_params.dt_s))
 
     def _relinearized(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The discrete model about the measured attitude z and the thrust produced now."""
+        """The discrete model about the measured attitude z and the thrust produced now.
+
+        The lean rate stands in for the trunk's roll rate in the HROM's operating point.
+        """
         phi, pitch, w_x, w_y = (float(v) for v in z[:N_ATTITUDE])
         s = unpack(self._x_level)
         x_op = pack(s.p, rotation_from_euler(np.array([phi, pitch, 0.0])), s.v,
@@ -351,12 +403,18 @@ class ThrustMPC:
         self.episode_fallbacks = 0
         self.last_wrench = self.bias_wrench_com.copy()
         self.last_input = self._u_ref.copy()
+        self._roll_integral = 0.0
+        self._x_ref[0] = 0.0
 
-    def state(self, roll_error: float, pitch: float, roll_rate: float, pitch_rate: float,
+    @property
+    def phi_reference(self) -> float:
+        return float(self._x_ref[0])
+
+    def state(self, roll_error: float, pitch: float, roll_error_rate: float, pitch_rate: float,
               produced_thrust_n: np.ndarray) -> np.ndarray:
         """The MPC state (module doc) from the measured attitude, rad and rad/s, and the four
         EDF forces produced now, N (used only with the lag states)."""
-        z = np.array([roll_error, pitch, roll_rate, pitch_rate], dtype=float)
+        z = np.array([roll_error, pitch, roll_error_rate, pitch_rate], dtype=float)
         if self.model_lag:
             produced = np.asarray(produced_thrust_n, dtype=float)
             extra = produced if self.inputs == "edf" else self.b_com @ produced
@@ -365,9 +423,17 @@ class ThrustMPC:
             z = np.nan_to_num(z, nan=0.0, posinf=0.0, neginf=0.0)
         return z
 
-    def thrust(self, z: np.ndarray) -> np.ndarray:
-        """One control update from the MPC state z: the four EDF force commands, N."""
+    def thrust(self, z: np.ndarray, roll: float | None = None) -> np.ndarray:
+        """One control update from the MPC state z: the four EDF force commands, N.
+
+        ``roll`` is the trunk roll measured now, rad, for the levelling loop (module doc).
+        """
         start = time.perf_counter()
+        if roll is not None and self.level_gain > 0 and math.isfinite(roll):
+            bound = self.level_limit / self.level_gain
+            self._roll_integral = min(max(self._roll_integral + self.control_period * float(roll),
+                                          -bound), bound)
+            self._x_ref[0] = -self.level_gain * self._roll_integral
         linearize_s = 0.0
         if self.relinearize:
             self.a, self.b, self.c = self._relinearized(z)

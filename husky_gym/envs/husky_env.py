@@ -15,7 +15,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
+from husky_gym.control.roll_pid import (
+    RollPID,
+    RollPIDGains,
+    inverted_pendulum_roll,
+    inverted_pendulum_roll_rate,
+)
 from husky_gym.control.thrust_mpc import ThrustMPC
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics_unchecked
@@ -101,7 +106,7 @@ class HuskyEnv(gym.Env):
         self.allocation = ThrusterAllocation.from_params(thruster)
         self.max_thrust = thruster.max_thrust_n
         self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
-        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag)
+        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag, control_period_s=self.dt)
                     if cfg.base_thrust == "mpc" else None)
         self.cone_params = ConeMetricParams()
         self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))
@@ -182,22 +187,30 @@ class HuskyEnv(gym.Env):
         # np.clip's result for finite values at a third of its call overhead.
         return np.minimum(np.maximum(a, -1.0), 1.0)
 
-    def _roll_error(self, feet: list[list[float]]) -> float:
-        """Inverted-pendulum roll about the scheduled support feet (all four in flight).
+    def _roll_error(self, feet: list[list[float]],
+                    foot_velocities: np.ndarray) -> tuple[float, float]:
+        """Inverted-pendulum roll about the scheduled support feet (all four in flight), and
+        its rate (the lean rate: CoM velocity relative to the support's).
 
         ``feet`` is the (4, 3) foot positions as lists; the mean sums rows in order and then
         divides, as ndarray.mean(axis=0) does.
         """
-        support = [f for f, on_ground in zip(feet, self.pipeline.stance.tolist()) if on_ground]
-        if not support:
-            support = feet
+        stance = self.pipeline.stance.tolist()
+        if not any(stance):
+            stance = [True] * 4
+        support = [f for f, on_ground in zip(feet, stance) if on_ground]
         n = len(support)
         x, y, z = support[0]
         for fx, fy, fz in support[1:]:
             x += fx
             y += fy
             z += fz
-        return inverted_pendulum_roll(self.sim.com_position(), (x / n, y / n, z / n))
+        point = (x / n, y / n, z / n)
+        com = self.sim.com_position()
+        support_velocity = foot_velocities[np.asarray(stance)].mean(axis=0)
+        return (inverted_pendulum_roll(com, point),
+                inverted_pendulum_roll_rate(com, self.sim.com_velocity(), point,
+                                            support_velocity))
 
     def _base_thrust(self) -> np.ndarray:
         """Base EDF thrust for the state last observed (the state the step starts from)."""
@@ -206,8 +219,9 @@ class HuskyEnv(gym.Env):
             return self.pid(m["roll_error"], m["angular_velocity"][0])
         if mode == "mpc":
             w = m["angular_velocity"]
-            return self.mpc.thrust(self.mpc.state(m["roll_error"], m["rpy"][1], w[0], w[1],
-                                                  m["thrust"]))
+            z = self.mpc.state(m["roll_error"], m["rpy"][1], m["roll_error_rate"], w[1],
+                               m["thrust"])
+            return self.mpc.thrust(z, m["rpy"][0])
         return np.full(4, self.config.bias_thrust)
 
     def _thrust_command(self, wrench_action: np.ndarray | None) -> np.ndarray:
@@ -306,8 +320,9 @@ class HuskyEnv(gym.Env):
         sim = self.sim
         normal, tangential, trunk_contact = sim.scan_contacts()
         # Forces and velocities come from the sim, finite (diverged states end before this).
-        metrics = cone_metrics_unchecked(normal, tangential, sim.foot_velocities_world(),
-                                         self._mu, self.cone_params)
+        foot_velocities = sim.foot_velocities_world()
+        metrics = cone_metrics_unchecked(normal, tangential, foot_velocities, self._mu,
+                                         self.cone_params)
         rpy = sim.trunk_rpy()
         roll, pitch, yaw = rpy.tolist()
         position = sim.trunk_position().tolist()
@@ -337,9 +352,10 @@ class HuskyEnv(gym.Env):
         obs = self.layout.clip(obs)
         self._last_obs = obs
         feet = sim.foot_positions_world().tolist()
+        roll_error, roll_error_rate = self._roll_error(feet, foot_velocities)
         self._measured = {"rpy": rpy, "cone": metrics, "normal": normal, "path": path,
-                          "angular_velocity": angular_velocity,
-                          "roll_error": self._roll_error(feet), "position": position,
+                          "angular_velocity": angular_velocity, "roll_error": roll_error,
+                          "roll_error_rate": roll_error_rate, "position": position,
                           "feet": feet, "trunk_contact": trunk_contact, "thrust": thrust,
                           "thrust_fraction": thrust_fraction}
         return obs.copy(), self._measured
@@ -374,6 +390,7 @@ class HuskyEnv(gym.Env):
             x_velocity=float(x_velocity),
             roll=float(measured["rpy"][0]),
             roll_error=measured["roll_error"],
+            roll_error_rate=measured["roll_error_rate"],
             cone_utilisation=metrics.utilisation.copy(),
             foot_slip=metrics.slip_speed.copy(),
             foot_normal_force=measured["normal"].copy(),

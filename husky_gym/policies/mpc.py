@@ -6,9 +6,9 @@ there), runs one update and turns the four EDF forces into the env's normalised 
 ``(w - bias_wrench) / wrench_scale`` through the env's allocation, clipped to [-1, 1] (the foot
 residuals, if any, stay 0).
 
-State: phi is the inverted-pendulum roll error ``info["roll_error"]``; pitch comes from the
-observation's ``roll_pitch`` group, the body rates from ``angular_velocity`` and the produced
-thrust from ``thrust`` (x ``max_thrust``).
+State: phi is the inverted-pendulum roll error ``info["roll_error"]`` and its rate
+``info["roll_error_rate"]``; pitch comes from the observation's ``roll_pitch`` group, the pitch
+rate from ``angular_velocity`` and the produced thrust from ``thrust`` (x ``max_thrust``).
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ class MPCPolicy:
     Args:
         env: a Husky env with ``action_mode`` "wrench" or "wrench+residual" and
             ``base_thrust="none"`` (the MPC is the whole thrust controller).
-        params, inputs, pendulum, model_lag, discretization, relinearize: as ``ThrustMPC``;
-            the bias and the EDF lag come from the env's ``bias_thrust`` and ``thrust_lag``.
+        params, inputs, pendulum, model_lag, discretization, relinearize, level_gain_per_s,
+            level_limit_rad: as ``ThrustMPC``; the bias, the EDF lag and the control period come
+            from the env's ``bias_thrust``, ``thrust_lag`` and ``dt``.
 
     Attributes:
         controller: the ``ThrustMPC`` (its ``diagnostics``, ``timing``, ``fallbacks``).
@@ -40,13 +41,16 @@ class MPCPolicy:
 
     def __init__(self, env: gym.Env, params: MPCParams | None = None, *, inputs: str = "edf",
                  pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
-                 relinearize: bool = False) -> None:
+                 relinearize: bool = False, level_gain_per_s: float = 0.05,
+                 level_limit_rad: float = 0.01) -> None:
         husky = husky_thrust_env(env, self.name)
         cfg = husky.config
         self.controller = ThrustMPC(husky.robot, float(cfg.bias_thrust), float(cfg.thrust_lag),
                                     params, inputs=inputs, pendulum=pendulum,
                                     model_lag=model_lag, discretization=discretization,
-                                    relinearize=relinearize)
+                                    relinearize=relinearize, level_gain_per_s=level_gain_per_s,
+                                    level_limit_rad=level_limit_rad,
+                                    control_period_s=float(husky.dt))
         layout = husky.layout.slices
         self._rp, self._gyro, self._thrust = (layout["roll_pitch"], layout["angular_velocity"],
                                               layout["thrust"])
@@ -77,11 +81,12 @@ class MPCPolicy:
         """The controller's state from the observation and info (see the module doc)."""
         obs = np.asarray(observation, dtype=float)
         rp, gyro = obs[self._rp], obs[self._gyro]
-        return self.controller.state(float(info["roll_error"]), rp[1], gyro[0], gyro[1],
+        return self.controller.state(float(info["roll_error"]), rp[1],
+                                     float(info["roll_error_rate"]), gyro[1],
                                      obs[self._thrust] * self.max_thrust)
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        forces = self.controller.thrust(self.state(observation, info))
+        forces = self.controller.thrust(self.state(observation, info), float(info["roll"]))
         w_env = self.allocation.wrench(forces)
         action = np.zeros(self.size)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
+from husky_gym.control.roll_pid import (
+    RollPID,
+    RollPIDGains,
+    inverted_pendulum_roll,
+    inverted_pendulum_roll_rate,
+)
 
 RIGHT, LEFT = [0, 2], [1, 3]  # FR, BR and FL, BL
 
@@ -18,6 +23,29 @@ def test_inverted_pendulum_roll_sign_and_value() -> None:
     # CoM on the right (-y) of the support: positive, like a positive trunk roll.
     lean = inverted_pendulum_roll(np.array([0.0, -0.05, 0.5]), support)
     assert lean == pytest.approx(math.atan2(0.05, 0.5))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_roll_rate_is_the_derivative_of_the_roll(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    com, support = rng.normal(0.0, 0.05, 3) + [0.0, 0.0, 0.5], rng.normal(0.0, 0.02, 3)
+    com_v, support_v = rng.normal(0.0, 0.3, 3), rng.normal(0.0, 0.1, 3)
+    h = 1e-6
+    numeric = (inverted_pendulum_roll(com + h * com_v, support + h * support_v)
+               - inverted_pendulum_roll(com - h * com_v, support - h * support_v)) / (2 * h)
+    rate = inverted_pendulum_roll_rate(com, com_v, support, support_v)
+    assert rate == pytest.approx(numeric, rel=1e-6, abs=1e-9)
+    # Only the relative motion counts: moving CoM and support together leaves the lean.
+    assert inverted_pendulum_roll_rate(com, support_v, support, support_v) == 0.0
+
+
+def test_roll_rate_of_a_sideways_com_is_minus_speed_over_height() -> None:
+    # CoM above the support moving towards +y at 0.2 m/s, 0.5 m up: the lean (positive
+    # towards -y) falls at 0.2 / 0.5 rad/s; coincident points give 0, not a division by 0.
+    rate = inverted_pendulum_roll_rate(np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.2, 0.0]),
+                                       np.zeros(3), np.zeros(3))
+    assert rate == pytest.approx(-0.4)
+    assert inverted_pendulum_roll_rate(np.zeros(3), np.ones(3), np.zeros(3), np.zeros(3)) == 0.0
 
 
 def test_zero_error_gives_the_bias_on_every_edf() -> None:

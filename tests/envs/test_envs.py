@@ -244,3 +244,30 @@ def test_thrust_that_lifts_the_robot_off_ends_the_episode() -> None:
     assert terminated and info["failure"] == "trunk_high", info.get("failure")
     with pytest.raises(ValueError, match="max_trunk_rise"):
         gym.make("HuskyNarrowPath-v0", max_trunk_rise=0.0)
+
+
+def test_roll_error_rate_is_the_rate_of_the_roll_error() -> None:
+    """info's lean rate against finite differences of the lean, between stance switches (the
+    support changes at a switch, and the lean with it); under the mpc baseline with pushes."""
+    from husky_gym import policies
+
+    env = gym.make("HuskyNarrowPathPush-v1")
+    policy = policies.make("mpc", env)
+    obs, info = env.reset(seed=2)
+    policy.reset(2)
+    infos = [info]
+    for _ in range(600):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    lean = np.array([i["roll_error"] for i in infos])
+    rate = np.array([i["roll_error_rate"] for i in infos])
+    stance = np.array([i["stance"] for i in infos])
+    same = np.all(stance[1:] == stance[:-1], axis=1)
+    assert same.sum() > 400
+    differences = np.diff(lean)[same] / env.unwrapped.dt
+    mean_rate = 0.5 * (rate[1:] + rate[:-1])[same]
+    assert np.corrcoef(differences, mean_rate)[0, 1] > 0.99
+    scale = np.sqrt(np.mean(differences**2))
+    assert np.median(np.abs(differences - mean_rate)) < 0.05 * scale

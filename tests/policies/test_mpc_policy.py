@@ -30,7 +30,7 @@ def _at_rest(env: gym.Env, policy: MPCPolicy, roll_error: float = 0.0):
     obs[s["roll_pitch"]] = 0.0
     obs[s["angular_velocity"]] = 0.0
     obs[s["thrust"]] = base.config.bias_thrust / base.max_thrust
-    info = dict(info, roll_error=roll_error)
+    info = dict(info, roll_error=roll_error, roll_error_rate=0.0)
     policy.reset(0)
     return obs, info
 
