@@ -4,10 +4,10 @@
 
 Runs seeds seed .. seed+N-1 of each policy on HuskyNarrowPath-v0 and both HuskyNarrowPathPush ids
 (env + policy interface only) and prints, per env and policy: success rate (full 10 s),
-median episode length, RMS trunk roll (median over episodes of each episode's RMS, and pooled
-over all steps), max |roll| (median over episodes and worst), median distance, mean control
-time per step (the policy's ``act``, wall clock) and, for the MPC, the solves that fell back to
-the bias thrust.
+median episode length, RMS trunk roll (median and mean over episodes of each episode's RMS,
+and pooled over all steps), max |roll| (median over episodes and worst), median distance,
+mean control time per step (the policy's ``act``, wall clock) and, for the MPC, the solves
+that fell back to the bias thrust.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ def summary(runs: list[dict]) -> dict:
         "success": float(np.mean([r["success"] for r in runs])),
         "steps": statistics.median(r["steps"] for r in runs),
         "rms_roll_deg": statistics.median(r["rms_roll_deg"] for r in runs),
+        "rms_roll_mean_deg": statistics.fmean(r["rms_roll_deg"] for r in runs),
         "rms_roll_pooled_deg": float(np.degrees(np.sqrt(np.mean(rolls**2)))),
         "max_roll_deg": statistics.median(r["max_roll_deg"] for r in runs),
         "worst_roll_deg": max(r["max_roll_deg"] for r in runs),
@@ -75,7 +76,7 @@ def main() -> None:
     makers = {"pid": lambda env: policies.make("pid", env), "mpc": MPCPolicy}
     print(f"seeds {seeds.start}..{seeds.stop - 1}")
     print(f"{'env':<24} {'policy':<6} {'success':>7} {'steps':>6} {'RMS roll':>9} "
-          f"{'pooled':>7} {'max roll':>9} {'worst':>6} {'distance':>8} {'ctrl us':>8} "
+          f"{'mean':>7} {'pooled':>7} {'max roll':>9} {'worst':>6} {'distance':>8} {'ctrl us':>8} "
           f"{'fallbk':>6}  failures")
     for env_id in args.envs:
         env = gym.make(env_id)
@@ -83,7 +84,8 @@ def main() -> None:
             policy = make(env)
             s = summary([episode(env, policy, seed) for seed in seeds])
             print(f"{env_id:<24} {name:<6} {s['success']:>7.0%} {s['steps']:>6.0f} "
-                  f"{s['rms_roll_deg']:>8.3f}d {s['rms_roll_pooled_deg']:>6.3f}d "
+                  f"{s['rms_roll_deg']:>8.3f}d {s['rms_roll_mean_deg']:>6.3f}d "
+                  f"{s['rms_roll_pooled_deg']:>6.3f}d "
                   f"{s['max_roll_deg']:>8.2f}d {s['worst_roll_deg']:>5.1f}d "
                   f"{s['distance_m']:>7.2f}m {s['control_us']:>8.0f} "
                   f"{s['fallbacks'] if name == 'mpc' else '-':>6}  {s['failures']}", flush=True)
