@@ -47,6 +47,10 @@ class TrainArgs:
     run_dir: str = "runs"
     resume: str | None = None
     device: str = "auto"
+    # torch's CPU threads. One: on a small machine torch's default (one per core) contends with
+    # the env and any process beside it; on 2 cores beside one other job PPO ran at 82 env
+    # steps/s with 2 threads against 580 with 1.
+    threads: int = 1
     eval_freq: int = 20_000  # env steps between evaluations
     eval_episodes: int = 5
     checkpoint_freq: int = 50_000  # env steps between checkpoints
@@ -82,6 +86,8 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
     p.add_argument("--run-dir", default=defaults.run_dir)
     p.add_argument("--resume", default=None, metavar="RUN_OR_CHECKPOINT")
     p.add_argument("--device", default=defaults.device)
+    p.add_argument("--threads", type=int, default=defaults.threads,
+                   help="torch CPU threads (default 1)")
     p.add_argument("--eval-freq", type=int, default=defaults.eval_freq)
     p.add_argument("--eval-episodes", type=int, default=defaults.eval_episodes)
     p.add_argument("--checkpoint-freq", type=int, default=defaults.checkpoint_freq)
@@ -95,9 +101,9 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
     return TrainArgs(env=a.env, algo=a.algo, timesteps=a.timesteps, n_envs=a.n_envs,
                      vec_env=a.vec_env, seed=a.seed, env_kwargs=env_kwargs,
                      hyperparams=a.hyperparams, run_dir=a.run_dir, resume=a.resume,
-                     device=a.device, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes,
-                     checkpoint_freq=a.checkpoint_freq, progress_bar=not a.no_progress_bar,
-                     verbose=a.verbose)
+                     device=a.device, threads=a.threads, eval_freq=a.eval_freq,
+                     eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
+                     progress_bar=not a.no_progress_bar, verbose=a.verbose)
 
 
 def algo_class(name: str) -> type:
@@ -197,6 +203,11 @@ def train(args: TrainArgs, command: str | None = None) -> Path:
                          f"{sorted(k for k in gym.registry if k.startswith('Husky'))}")
     if args.vec_env not in ("dummy", "subproc"):
         raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {args.vec_env!r}")
+    if not (isinstance(args.threads, int) and args.threads >= 1):
+        raise ValueError(f"threads must be an int >= 1, got {args.threads!r}")
+    import torch
+
+    torch.set_num_threads(args.threads)
     cls = algo_class(args.algo)
     params = hp.load(args.algo, args.env, Path(args.hyperparams) if args.hyperparams else None)
     env_kwargs = {**params.env_kwargs, **args.env_kwargs}

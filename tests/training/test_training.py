@@ -193,6 +193,8 @@ def test_bad_training_input(tmp_path: Path, tiny_hyperparams: Path) -> None:
         train(_args(tmp_path, tiny_hyperparams, env="HuskyNarrowPathPush-v0"))
     with pytest.raises(ValueError, match="beam_width"):
         train(_args(tmp_path, tiny_hyperparams, env_kwargs={"beam_width": -1.0}))
+    with pytest.raises(ValueError, match="threads"):
+        train(_args(tmp_path, tiny_hyperparams, threads=0))
     with pytest.raises(ValueError, match="name=value"):
         parse_env_kwargs(["frame_skip"])
     assert parse_env_kwargs(["frame_skip=4", "action_mode=wrench", "push_magnitude=(1, 2)"]) \
