@@ -5,8 +5,8 @@ n_envs: null
 vec_env: dummy
 seed: 3
 env_kwargs: {}
-hyperparams: /work/runs/ppo_recipe_c.yml
-run_dir: /work/runs/push_ppo_c
+hyperparams: null
+run_dir: /work/runs/push_ppo_lean_s3
 resume: null
 device: auto
 eval_freq: 50000
