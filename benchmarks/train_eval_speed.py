@@ -2,15 +2,19 @@
 wall time with 1 and 2 workers.
 
     python benchmarks/train_eval_speed.py [--steps 10000] [--episodes 20] [--agent RUN]
+    python benchmarks/train_eval_speed.py --threads-only [--steps 10000]
 
 Training uses each env's hyperparameters (ours from hyperparams/ppo.yml; Ant with the same
-PPO settings), one env, CPU. The evaluation runs open-loop, pid, mpc (and --agent if given)
-on the same seeds.
+PPO settings), one env, CPU, one torch thread (train.py's default). The evaluation runs
+open-loop, pid, mpc (and --agent if given) on the same seeds. ``--threads-only`` measures
+PPO's fps on HuskyNarrowPath-v0 with 1 torch thread and with torch's default (one per core),
+each alone and beside a CPU-bound process (a busy loop on one core).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -41,6 +45,24 @@ def ppo_fps(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def threads_table(steps: int) -> None:
+    import torch
+
+    default = os.cpu_count() or 1
+    for busy in (False, True):
+        hog = (subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None)
+        try:
+            for threads in (1, default):
+                torch.set_num_threads(threads)
+                fps = ppo_fps("HuskyNarrowPath-v0", steps)
+                print(f"PPO fps, {threads} torch thread(s), "
+                      f"{'beside a busy process' if busy else 'alone'}: {fps:.0f}", flush=True)
+        finally:
+            if hog is not None:
+                hog.kill()
+                hog.wait()
+
+
 def eval_wall_s(policies: list[str], episodes: int, workers: int) -> float:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
@@ -56,7 +78,15 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--agent", default=None, help="a run folder to evaluate as well")
+    parser.add_argument("--threads-only", action="store_true",
+                        help="only the torch-threads comparison")
     args = parser.parse_args()
+    if args.threads_only:
+        threads_table(args.steps)
+        return
+    import torch
+
+    torch.set_num_threads(1)
     assert "Ant-v5" in gym.registry
     ours = ppo_fps("HuskyNarrowPath-v0", args.steps)
     ant = ppo_fps("Ant-v5", args.steps)

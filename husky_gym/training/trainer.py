@@ -48,8 +48,8 @@ class TrainArgs:
     resume: str | None = None
     device: str = "auto"
     # torch's CPU threads. One: on a small machine torch's default (one per core) contends with
-    # the env and any process beside it; on 2 cores beside one other job PPO ran at 82 env
-    # steps/s with 2 threads against 580 with 1.
+    # the env and any process beside it (benchmarks/train_eval_speed.py --threads-only: on 2
+    # cores beside a busy process 156 env steps/s with 2 threads against 693 with 1).
     threads: int = 1
     eval_freq: int = 20_000  # env steps between evaluations
     eval_episodes: int = 5
