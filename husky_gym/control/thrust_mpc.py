@@ -134,7 +134,7 @@ def default_params() -> MPCParams:
     survived 50 % of the episodes (RMS roll 0.70 deg), 2e-2 55 % (0.54 deg), 0.1 90 % (0.61),
     0.2 95 % (0.64), 0.5 90 % (0.67), 1.0 95 % (0.69). With the lean rate, R_Fz 0.1 and 0.5
     gave 95 % at 0.527 and 0.549 deg against 0.534 at 0.2 (no levelling); q_phi_dot 5 and 50
-    gave 0.534 and 0.549 against 20; a horizon of 20 steps 0.526 deg. No OSQP
+    gave 0.534 and 0.549 against 0.534 at 20; a horizon of 20 steps 0.526 deg. No OSQP
     time limit, so results do not depend on the machine's load; the iteration limit bounds a
     solve instead. The wrench bounds matter only for ``inputs="wrench"``.
     """
