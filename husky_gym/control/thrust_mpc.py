@@ -118,6 +118,8 @@ DISCRETIZATIONS = ("zoh", "euler")
 N_ATTITUDE = 4  # (phi, pitch, phi_dot, w_y)
 _TWIST_WEIGHT = 1e-4  # 1/N^2 on the EDF pattern that leaves (Fz, Mx, My) unchanged
 _ROLL_SHARE = 0.8  # wrench mode: share of the reachable (Mx, My) diamond given to roll
+LEVEL_GAIN_PER_S = 0.05  # trunk-levelling loop (module doc)
+LEVEL_LIMIT_RAD = 0.01
 
 
 def default_params() -> MPCParams:
@@ -225,8 +227,8 @@ class ThrustMPC:
     def __init__(self, robot: RobotParams, bias_thrust_n: float, thrust_lag_s: float,
                  params: MPCParams | None = None, *, inputs: str = "edf",
                  pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
-                 relinearize: bool = False, level_gain_per_s: float = 0.05,
-                 level_limit_rad: float = 0.01,
+                 relinearize: bool = False, level_gain_per_s: float = LEVEL_GAIN_PER_S,
+                 level_limit_rad: float = LEVEL_LIMIT_RAD,
                  control_period_s: float | None = None) -> None:
         if inputs not in INPUT_SPACES:
             raise ValueError(f"inputs must be one of {INPUT_SPACES}, got {inputs!r}")
@@ -465,5 +467,5 @@ class ThrustMPC:
         return math.sqrt(self._mgh / self.support_inertia_kgm2)
 
 
-__all__ = ["DISCRETIZATIONS", "INPUT_SPACES", "ThrustMPC", "UpdateTiming", "default_params",
-           "riccati"]
+__all__ = ["DISCRETIZATIONS", "INPUT_SPACES", "LEVEL_GAIN_PER_S", "LEVEL_LIMIT_RAD", "ThrustMPC",
+           "UpdateTiming", "default_params", "riccati"]

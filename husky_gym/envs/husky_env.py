@@ -86,7 +86,9 @@ class HuskyEnv(gym.Env):
       part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
       beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more),
       and the episode ends when the thrust lifts the trunk ``max_trunk_rise`` above its
-      standing height (``trunk_high``; before, a policy could fly along the path).
+      standing height (``trunk_high``; before, a policy could fly along the path). Since:
+      ``info["roll_error_rate"]``; with ``base_thrust="mpc"`` the MPC uses the lean rate and
+      levels the trunk (agents trained on the earlier MPC base need retraining).
     - v0: initial release.
     """
 
@@ -106,7 +108,8 @@ class HuskyEnv(gym.Env):
         self.allocation = ThrusterAllocation.from_params(thruster)
         self.max_thrust = thruster.max_thrust_n
         self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
-        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag, control_period_s=self.dt)
+        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag,
+                              control_period_s=self.dt)
                     if cfg.base_thrust == "mpc" else None)
         self.cone_params = ConeMetricParams()
         self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))

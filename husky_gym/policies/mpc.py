@@ -19,7 +19,14 @@ import gymnasium as gym
 import numpy as np
 
 from husky_gym.control.mpc import MPCParams
-from husky_gym.control.thrust_mpc import DISCRETIZATIONS, INPUT_SPACES, ThrustMPC, default_params
+from husky_gym.control.thrust_mpc import (
+    DISCRETIZATIONS,
+    INPUT_SPACES,
+    LEVEL_GAIN_PER_S,
+    LEVEL_LIMIT_RAD,
+    ThrustMPC,
+    default_params,
+)
 from husky_gym.policies.baselines import husky_thrust_env
 
 
@@ -41,8 +48,8 @@ class MPCPolicy:
 
     def __init__(self, env: gym.Env, params: MPCParams | None = None, *, inputs: str = "edf",
                  pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
-                 relinearize: bool = False, level_gain_per_s: float = 0.05,
-                 level_limit_rad: float = 0.01) -> None:
+                 relinearize: bool = False, level_gain_per_s: float = LEVEL_GAIN_PER_S,
+                 level_limit_rad: float = LEVEL_LIMIT_RAD) -> None:
         husky = husky_thrust_env(env, self.name)
         cfg = husky.config
         self.controller = ThrustMPC(husky.robot, float(cfg.bias_thrust), float(cfg.thrust_lag),
