@@ -30,8 +30,8 @@ demo: $(STAMP)
 	$(PY) -m husky_gym.locomotion.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
 	$(PY) -m husky_gym.locomotion.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
-	$(PY) train.py --algo ppo --env HuskyNarrowPath-v0 --timesteps $(DEMO_STEPS) --run-dir results/demo_runs --no-progress-bar --verbose 0
-	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPath-v0_1 --envs HuskyNarrowPath-v0 HuskyNarrowPathPush-v1 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	$(PY) train.py --algo ppo --env HuskyNarrowPath-v1 --timesteps $(DEMO_STEPS) --run-dir results/demo_runs --no-progress-bar --verbose 0
+	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPath-v1_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 
 test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py

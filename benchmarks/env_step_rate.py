@@ -85,11 +85,11 @@ def main() -> None:
     print(f"{'env':<24} {'steps/s':>9} {'ratio':>6}")
     for env_id, rate, ratio in rows:
         print(f"{env_id:<24} {rate:>9.0f} {ratio:>6.2f}")
-    imports = [_fresh_import_s("HuskyNarrowPath-v0") for _ in range(args.repeats)]
+    imports = [_fresh_import_s("HuskyNarrowPath-v1") for _ in range(args.repeats)]
     print(f"import husky_gym + gym.make in a fresh process: {statistics.median(imports):.3f} s "
           f"(median of {args.repeats})")
     before = _rss_mb()
-    extra = [gym.make("HuskyNarrowPath-v0") for _ in range(10)]
+    extra = [gym.make("HuskyNarrowPath-v1") for _ in range(10)]
     for env in extra:
         env.reset(seed=0)
     print(f"resident memory per extra env: {(_rss_mb() - before) / len(extra):.2f} MB")

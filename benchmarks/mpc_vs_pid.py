@@ -2,7 +2,7 @@
 
     python benchmarks/mpc_vs_pid.py [--episodes 20] [--seed 0] [--envs ID ...]
 
-Runs seeds seed .. seed+N-1 of each policy on HuskyNarrowPath-v0 and both HuskyNarrowPathPush ids
+Runs seeds seed .. seed+N-1 of each policy on HuskyNarrowPath-v1, HuskyNarrowPathPush-v2 and -v0
 (env + policy interface only) and prints, per env and policy: success rate (full 10 s),
 median episode length, RMS trunk roll (median and mean over episodes of each episode's RMS,
 and pooled over all steps), max |roll| (median over episodes and worst), median distance,
@@ -24,7 +24,7 @@ import husky_gym  # noqa: F401
 from husky_gym import policies
 from husky_gym.policies.mpc import MPCPolicy
 
-ENVS = ("HuskyNarrowPath-v0", "HuskyNarrowPathPush-v1", "HuskyNarrowPathPush-v0")
+ENVS = ("HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2", "HuskyNarrowPathPush-v0")
 
 
 def episode(env: gym.Env, policy, seed: int) -> dict:

@@ -1,4 +1,4 @@
-"""Policies on HuskyNarrowPathPush-v1 off the conditions they were tuned or trained on.
+"""Policies on HuskyNarrowPathPush-v2 off the conditions they were tuned or trained on.
 
     python benchmarks/robustness_grid.py --policies pid mpc ppo-narrowpath-push \
         [--episodes 50] [--workers 2] [--out results/robustness_grid] [--points ...]
@@ -20,7 +20,7 @@ from pathlib import Path
 from husky_gym.robot.params import ContactParams
 from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
 
-ENV_ID = "HuskyNarrowPathPush-v1"
+ENV_ID = "HuskyNarrowPathPush-v2"
 MU = ContactParams().friction  # the nominal foot friction, 0.6
 NOMINAL = {"friction_range": (1.0, 1.0), "trunk_mass_range": (1.0, 1.0),
            "thrust_gain_range": (1.0, 1.0), "beam_width_range": (1.0, 1.0)}

@@ -7,7 +7,7 @@ wall time with 1 and 2 workers.
 Training uses each env's hyperparameters (ours from hyperparams/ppo.yml; Ant with the same
 PPO settings), one env, CPU, one torch thread (train.py's default). The evaluation runs
 open-loop, pid, mpc (and --agent if given) on the same seeds. ``--threads-only`` measures
-PPO's fps on HuskyNarrowPath-v0 with 1 torch thread and with torch's default (one per core),
+PPO's fps on HuskyNarrowPath-v1 with 1 torch thread and with torch's default (one per core),
 each alone and beside a CPU-bound process (a busy loop on one core).
 """
 
@@ -34,7 +34,7 @@ def ppo_fps(env_id: str, steps: int) -> float:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    params = hp.load("ppo", "HuskyNarrowPath-v0")
+    params = hp.load("ppo", "HuskyNarrowPath-v1")
     kwargs = params.env_kwargs if env_id.startswith("Husky") else {}
     env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=kwargs))
     model = PPO(params.policy, env, seed=0, device="cpu", verbose=0,
@@ -54,7 +54,7 @@ def threads_table(steps: int) -> None:
         try:
             for threads in (1, default):
                 torch.set_num_threads(threads)
-                fps = ppo_fps("HuskyNarrowPath-v0", steps)
+                fps = ppo_fps("HuskyNarrowPath-v1", steps)
                 print(f"PPO fps, {threads} torch thread(s), "
                       f"{'beside a busy process' if busy else 'alone'}: {fps:.0f}", flush=True)
         finally:
@@ -67,7 +67,7 @@ def eval_wall_s(policies: list[str], episodes: int, workers: int) -> float:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         subprocess.run([sys.executable, str(ROOT / "evaluate.py"), "--policies", *policies,
-                        "--envs", "HuskyNarrowPath-v0", "--episodes", str(episodes),
+                        "--envs", "HuskyNarrowPath-v1", "--episodes", str(episodes),
                         "--workers", str(workers), "--out", out, "--no-plots",
                         "--no-progress-bar"], check=True, capture_output=True)
         return time.perf_counter() - start
@@ -88,9 +88,9 @@ def main() -> None:
 
     torch.set_num_threads(1)
     assert "Ant-v5" in gym.registry
-    ours = ppo_fps("HuskyNarrowPath-v0", args.steps)
+    ours = ppo_fps("HuskyNarrowPath-v1", args.steps)
     ant = ppo_fps("Ant-v5", args.steps)
-    print(f"PPO fps: HuskyNarrowPath-v0 {ours:.0f}, Ant-v5 {ant:.0f}, ratio {ours / ant:.2f}")
+    print(f"PPO fps: HuskyNarrowPath-v1 {ours:.0f}, Ant-v5 {ant:.0f}, ratio {ours / ant:.2f}")
     policies = ["open-loop", "pid", "mpc"] + ([args.agent] if args.agent else [])
     for workers in (1, 2):
         wall = eval_wall_s(policies, args.episodes, workers)

@@ -4,7 +4,7 @@
 # Small initial action noise (log_std -2.5) and step size (1e-4): the base is already a
 # working controller, and with log_std -1.5 and 3e-4 the narrow-path agent lost the full
 # episodes it had at 40k steps (evaluation episode length fell from 1000 to about 250).
-HuskyWalk-v0: &husky-ppo
+HuskyWalk-v1: &husky-ppo
   n_timesteps: !!float 8e5
   policy: 'MlpPolicy'
   n_envs: 1
@@ -20,12 +20,7 @@ HuskyWalk-v0: &husky-ppo
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-2.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
 
-HuskyNarrowPath-v0:
-  <<: *husky-ppo
-  env_kwargs:
-    base_thrust: pid
-
-HuskyNarrowPathPush-v0:
+HuskyNarrowPath-v1: &narrowpath
   <<: *husky-ppo
   env_kwargs:
     base_thrust: pid
@@ -39,7 +34,7 @@ HuskyNarrowPathPush-v0:
 # with the 3 cm scale and log_std -3.5 fell from 80 % to 20-30 % evaluation success by 240k
 # steps while the 1 cm one rose to 80-90 %. The same recipe on top of the roll PID
 # (base_thrust: pid, 1.2M steps) is the README's pid-residual comparison.
-HuskyNarrowPathPush-v1:
+HuskyNarrowPathPush-v2: &push
   <<: *husky-ppo
   n_timesteps: !!float 6e5
   env_kwargs:
@@ -50,3 +45,10 @@ HuskyNarrowPathPush-v1:
     thrust_gain_range: [0.9, 1.1]
     beam_width_range: [0.9, 1.1]
     residual_scale: [0.01, 0.01, 0.01]
+
+# The ids as released (their observation's previous_action lags one step) train as their newer
+# versions; HuskyNarrowPathPush-v0 as the narrow path.
+HuskyWalk-v0: *husky-ppo
+HuskyNarrowPath-v0: *narrowpath
+HuskyNarrowPathPush-v0: *narrowpath
+HuskyNarrowPathPush-v1: *push

@@ -1,5 +1,5 @@
 # SAC defaults per env id, in RL Zoo's format.
-HuskyWalk-v0: &husky-sac
+HuskyWalk-v1: &husky-sac
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
   n_envs: 1
@@ -15,12 +15,7 @@ HuskyWalk-v0: &husky-sac
   ent_coef: 'auto'
   policy_kwargs: "dict(log_std_init=-2, net_arch=[256, 256])"
 
-HuskyNarrowPath-v0:
-  <<: *husky-sac
-  env_kwargs:
-    base_thrust: pid
-
-HuskyNarrowPathPush-v0:
+HuskyNarrowPath-v1: &narrowpath
   <<: *husky-sac
   env_kwargs:
     base_thrust: pid
@@ -29,7 +24,7 @@ HuskyNarrowPathPush-v0:
 # Foot-residual noise is what breaks the gait here (i.i.d. 2.4 mm per step took the zero
 # action's success from 6/10 to 0/10), so the residuals are scaled to 1 cm, the initial
 # policy std is e^-3 and the entropy coefficient starts at 0.01 (auto-tuned from there).
-HuskyNarrowPathPush-v1:
+HuskyNarrowPathPush-v2: &push
   <<: *husky-sac
   n_timesteps: !!float 2e5
   normalize: "dict(norm_obs=True, norm_reward=False)"
@@ -44,3 +39,10 @@ HuskyNarrowPathPush-v1:
     trunk_mass_range: [0.9, 1.1]
     thrust_gain_range: [0.9, 1.1]
     beam_width_range: [0.9, 1.1]
+
+# The ids as released (their observation's previous_action lags one step) train as their newer
+# versions; HuskyNarrowPathPush-v0 as the narrow path.
+HuskyWalk-v0: *husky-sac
+HuskyNarrowPath-v0: *narrowpath
+HuskyNarrowPathPush-v0: *narrowpath
+HuskyNarrowPathPush-v1: *push

@@ -17,12 +17,20 @@ PUSHES = {"push_magnitude": (8.0, 12.0), "push_duration": (0.1, 0.1),
 PUSHES_V0 = {"push_magnitude": (20.0, 30.0), "push_duration": (0.1, 0.2),
              "push_interval": (2.0, 4.0)}
 
+# The ids as released observed in ``previous_action`` the action of the step before the last
+# (``previous_action_delay=1``); their newer versions observe the action just applied.
+_RELEASED = {"previous_action_delay": 1}
 ENV_IDS: dict[str, dict] = {
-    "HuskyWalk-v0": {"scene": "flat"},
-    "HuskyNarrowPath-v0": {"scene": "beam"},
-    "HuskyNarrowPathPush-v0": {"scene": "beam", **PUSHES_V0},
-    "HuskyNarrowPathPush-v1": {"scene": "beam", **PUSHES},
+    "HuskyWalk-v0": {"scene": "flat", **_RELEASED},
+    "HuskyNarrowPath-v0": {"scene": "beam", **_RELEASED},
+    "HuskyNarrowPathPush-v0": {"scene": "beam", **PUSHES_V0, **_RELEASED},
+    "HuskyNarrowPathPush-v1": {"scene": "beam", **PUSHES, **_RELEASED},
+    "HuskyWalk-v1": {"scene": "flat"},
+    "HuskyNarrowPath-v1": {"scene": "beam"},
+    "HuskyNarrowPathPush-v2": {"scene": "beam", **PUSHES},
 }
+# The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.
+LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2")
 
 
 def register_envs() -> None:
@@ -37,4 +45,4 @@ def register_envs() -> None:
         )
 
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "LATEST_IDS", "register_envs"]

@@ -12,13 +12,17 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from husky_gym.locomotion.gaits import GAITS
-from husky_gym.robot.params import SCENES
+from husky_gym.robot.params import SCENES, ThrusterParams
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
 BASE_THRUST_MODES = ("none", "pid", "mpc")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
+MAX_RENDER_SIZE = 8192  # pixels per side; the model's offscreen buffer is sized to the request
+_MAX_THRUST_N = ThrusterParams().max_thrust_n
 
 Range = tuple[float, float]
 
@@ -66,13 +70,17 @@ class EnvConfig:
     observation_noise_scale: float = 0.0  # multiplies the per-group noise std
     rope_fraction: float = 0.0  # share of body weight carried by the support rope
     rope_stiffness: float = 200.0  # N/m around the standing height
+    # observation of the previous action: 0 shows the action just applied; 1 the one before it
+    # (the v0 ids and HuskyNarrowPathPush-v1 as released)
+    previous_action_delay: int = 0
     # rendering
     render_mode: str | None = None
     width: int = 640
     height: int = 480
-    camera_name: str = "track"
+    camera_name: str | None = "track"  # a camera of the model; None: MuJoCo's free camera
 
     def __post_init__(self) -> None:
+        _to_python_types(self)
         _one_of("scene", self.scene, SCENES)
         if self.gait is not None:
             _one_of("gait", self.gait, tuple(GAITS))
@@ -86,15 +94,19 @@ class EnvConfig:
         if not isinstance(self.speed_action, bool):
             raise ValueError(f"speed_action must be True or False, got {self.speed_action!r}")
         _integer("action_latency", self.action_latency, low=0)
-        _integer("width", self.width, low=1)
-        _integer("height", self.height, low=1)
-        _number("bias_thrust", self.bias_thrust, low=0.0)
+        _integer("previous_action_delay", self.previous_action_delay, low=0, high=1)
+        _integer("width", self.width, low=1, high=MAX_RENDER_SIZE)
+        _integer("height", self.height, low=1, high=MAX_RENDER_SIZE)
+        if self.camera_name is not None and not isinstance(self.camera_name, str):
+            raise ValueError(f"camera_name must be a camera's name or None, got "
+                             f"{self.camera_name!r}")
+        _number("bias_thrust", self.bias_thrust, low=0.0, high=_MAX_THRUST_N)
+        _vector("wrench_scale", self.wrench_scale, "(Fz N, Mx N m, My N m)")
         for i, v in enumerate(self.wrench_scale):
             _number(f"wrench_scale[{i}]", v, low=0.0)
-        _length("wrench_scale", self.wrench_scale, 3)
+        _vector("residual_scale", self.residual_scale, "(x, y, z) m")
         for i, v in enumerate(self.residual_scale):
             _number(f"residual_scale[{i}]", v, low=0.0, high=0.2)
-        _length("residual_scale", self.residual_scale, 3)
         for name in ("forward_reward_weight", "healthy_reward", "roll_cost_weight",
                      "cone_cost_weight", "thrust_cost_weight", "action_rate_cost_weight",
                      "reset_noise_scale", "thrust_lag", "observation_noise_scale",
@@ -142,8 +154,35 @@ class EnvConfig:
         unknown = sorted(set(kwargs) - known)
         if unknown:
             raise ValueError(f"unknown keyword argument(s) {unknown}; allowed: {sorted(known)}")
-        converted = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
-        return cls(**converted)
+        return cls(**kwargs)
+
+
+def _python_value(value: Any, as_float: bool) -> Any:
+    """numpy scalars as Python ones, sequences and arrays as tuples, ints as floats where the
+    field holds floats. Anything else is left for validation to name."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return tuple(_python_value(v, as_float) for v in value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        value = int(value)
+    elif isinstance(value, np.floating):
+        value = float(value)
+    if as_float and type(value) is int:
+        return float(value)
+    return value
+
+
+def _to_python_types(config: EnvConfig) -> None:
+    """Normalise the frozen config's values in place (numpy scalars from a sweep are fine)."""
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        new = _python_value(value, as_float=f.type in ("float", "Range") or
+                            f.type.startswith("tuple[float"))
+        if new is not value:
+            object.__setattr__(config, f.name, new)
 
 
 def _one_of(name: str, value: object, allowed: tuple[str, ...]) -> None:
@@ -170,14 +209,16 @@ def _number(name: str, value: object, low: float | None = None, high: float | No
         raise ValueError(f"{name} must be a finite number in {bracket}{lo}, {hi}], got {value!r}")
 
 
-def _integer(name: str, value: object, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+def _integer(name: str, value: object, low: int, high: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low \
+            or (high is not None and value > high):
+        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be an integer {allowed}, got {value!r}")
 
 
-def _length(name: str, value: tuple, n: int) -> None:
-    if len(value) != n:
-        raise ValueError(f"{name} must have {n} entries, got {len(value)}")
+def _vector(name: str, value: object, meaning: str) -> None:
+    if not (isinstance(value, tuple) and len(value) == 3):
+        raise ValueError(f"{name} must be 3 numbers {meaning}, got {value!r}")
 
 
 def _range(name: str, value: object, low: float, low_open: bool = False) -> None:

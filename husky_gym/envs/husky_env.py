@@ -21,7 +21,6 @@ from husky_gym.control.roll_pid import (
     inverted_pendulum_roll,
     inverted_pendulum_roll_rate,
 )
-from husky_gym.control.thrust_mpc import ThrustMPC
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics_unchecked
 from husky_gym.envs.config import EnvConfig
@@ -31,6 +30,7 @@ from husky_gym.locomotion.pipeline import LegPipeline
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, SceneParams, ThrusterParams
 from husky_gym.sim import HuskySim
+from husky_gym.sim.render import display_available
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; TimeLimit truncates
 _BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
@@ -99,6 +99,7 @@ class HuskyEnv(gym.Env):
         self.robot = RobotParams()
         self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
         self.sim = HuskySim(build_model(self.robot, self.scene))
+        self._check_rendering(cfg)
         self.sim.set_thrust_time_constant(cfg.thrust_lag)
         self.dt = self.sim.timestep * cfg.frame_skip
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
@@ -108,9 +109,12 @@ class HuskyEnv(gym.Env):
         self.allocation = ThrusterAllocation.from_params(thruster)
         self.max_thrust = thruster.max_thrust_n
         self.pid = RollPID(RollPIDGains(), self.max_thrust, self.dt)
-        self.mpc = (ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag,
-                              control_period_s=self.dt)
-                    if cfg.base_thrust == "mpc" else None)
+        self.mpc = None
+        if cfg.base_thrust == "mpc":  # the QP solver loads only for the envs that use it
+            from husky_gym.control.thrust_mpc import ThrustMPC
+
+            self.mpc = ThrustMPC(self.robot, cfg.bias_thrust, cfg.thrust_lag,
+                                 control_period_s=self.dt)
         self.cone_params = ConeMetricParams()
         self._bias_wrench = self.allocation.wrench(np.full(4, cfg.bias_thrust))
         self._allocation_matrix_t = self.allocation.matrix.T  # wrench(f) = f @ this
@@ -172,7 +176,7 @@ class HuskyEnv(gym.Env):
         self.sim.set_thrust(idle)
         self.sim.set_thrust_state(idle)
         self.sim.forward()
-        obs, measured = self._observe()
+        obs, measured = self._observe(self._previous_action)
         self._x_before = measured["position"][0]
         info = self._info(measured, idle)
         if self.render_mode == "human":
@@ -280,8 +284,9 @@ class HuskyEnv(gym.Env):
         self.sim.step(cfg.frame_skip)
 
         if self.sim.diverged():
-            return self._diverged(a)
-        obs, measured = self._observe()
+            return self._diverged(a, thrust)
+        obs, measured = self._observe(self._previous_action if cfg.previous_action_delay
+                                      else a)
         x_after = measured["position"][0]
         x_velocity = (x_after - self._x_before) / self.dt
         self._x_before = x_after
@@ -302,23 +307,22 @@ class HuskyEnv(gym.Env):
             reward += terms[name]
         self._previous_action = a
         failure = self._failure(measured)
-        info = self._info(measured, thrust, terms, x_velocity)
-        if failure is not None:
-            info["failure"] = failure
+        info = self._info(measured, thrust, terms, x_velocity, failure)
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), failure is not None, False, info
 
-    def _diverged(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """End the episode cleanly: last finite observation, zero reward, reason in info."""
+    def _diverged(self, action: np.ndarray,
+                  thrust_command: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """End the episode cleanly: the last finite observation and measurements, zero reward,
+        the reason in info (which has every key, as on any other step)."""
         self._previous_action = action
-        obs = self._last_obs if self._last_obs is not None else np.zeros(self.layout.size)
-        info = dict.fromkeys(_REWARD_KEYS, 0.0)
-        info.update(failure="physics_diverged", cost=0.0)
-        return obs.copy(), 0.0, True, False, info
+        info = self._info(self._measured, thrust_command, failure="physics_diverged")
+        info["cost"] = 0.0
+        return self._last_obs.copy(), 0.0, True, False, info
 
     # -- measurement ---------------------------------------------------------------------------
-    def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+    def _observe(self, previous_action: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """Observation and the step's measurements, each read from the sim once."""
         sim = self.sim
         normal, tangential, trunk_contact = sim.scan_contacts()
@@ -344,7 +348,7 @@ class HuskyEnv(gym.Env):
             (math.sin(phase), math.cos(phase)),
             metrics.in_contact,
             thrust_fraction,
-            self._previous_action,
+            previous_action,
         )
         if self.on_path:
             parts += (path,)
@@ -379,7 +383,8 @@ class HuskyEnv(gym.Env):
         return None
 
     def _info(self, measured: dict[str, Any], thrust_command: np.ndarray,
-              terms: dict[str, float] | None = None, x_velocity: float = 0.0) -> dict[str, Any]:
+              terms: dict[str, float] | None = None, x_velocity: float = 0.0,
+              failure: str | None = None) -> dict[str, Any]:
         metrics = measured["cone"]
         position = measured["position"]
         if terms is None:
@@ -402,10 +407,28 @@ class HuskyEnv(gym.Env):
             gait_phase=self.pipeline.phase,
             gait_rate=float(self._gait_rate),
             stance=self.pipeline.stance.copy(),
+            failure=failure,
         )
         return info
 
     # -- rendering -------------------------------------------------------------------------------
+    def _check_rendering(self, cfg: EnvConfig) -> None:
+        """Declare the render modes that work on this machine and check the camera and size,
+        so that a bad option fails at ``make`` and not in OpenGL at the first frame."""
+        modes = list(self.metadata["render_modes"])
+        if not display_available():
+            modes.remove("human")  # a window needs a display; offscreen modes do not
+            if cfg.render_mode == "human":
+                raise ValueError("render_mode='human' opens a window and needs a display "
+                                 "(DISPLAY or WAYLAND_DISPLAY); none is set. Use "
+                                 "render_mode='rgb_array' for frames or videos.")
+        self.metadata = {**self.metadata, "render_modes": modes}
+        cameras = self.sim.camera_names()
+        if cfg.camera_name is not None and cfg.camera_name not in cameras:
+            raise ValueError(f"camera_name must be one of {cameras} or None (MuJoCo's free "
+                             f"camera), got {cfg.camera_name!r}")
+        self.sim.ensure_offscreen_size(cfg.width, cfg.height)
+
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")

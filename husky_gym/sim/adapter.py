@@ -102,6 +102,16 @@ class HuskySim:
     def timestep(self) -> float:
         return float(self.model.opt.timestep)
 
+    def camera_names(self) -> tuple[str, ...]:
+        return tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_CAMERA, i)
+                     for i in range(self.model.ncam))
+
+    def ensure_offscreen_size(self, width: int, height: int) -> None:
+        """Grow the model's offscreen buffer to hold frames of ``width`` x ``height`` pixels
+        (read when a renderer is created)."""
+        vis = self.model.vis.global_
+        vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+
     def reset(self) -> None:
         """Back to the standing keyframe (pose, servo targets, zero thrust)."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.keyframe_id)

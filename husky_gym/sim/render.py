@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 import mujoco
 import numpy as np
 
 from husky_gym.robot import names
+
+
+def display_available() -> bool:
+    """Whether a window can open: on Linux a display server must be named; elsewhere the
+    desktop is assumed."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class FrameRenderer:

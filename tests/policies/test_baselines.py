@@ -25,7 +25,7 @@ def run_episode(env: gym.Env, policy, seed: int) -> tuple[int, dict]:
 def test_pid_survives_the_narrow_path(seed: int) -> None:
     env = gym.make("HuskyNarrowPath-v0")
     steps, info = run_episode(env, policies.make("pid", env), seed)
-    assert steps == 1000 and "failure" not in info
+    assert steps == 1000 and info["failure"] is None
 
 
 def test_open_loop_falls_off_the_narrow_path() -> None:
