@@ -75,13 +75,18 @@ class HuskyEnv(gym.Env):
     ||a - a_prev||^2. ``info["cost"]`` is the number of feet violating the cone this step.
 
     ## Episode end
-    Terminated with ``info["failure"]`` in ``FAILURES``: the state diverged, the trunk fell
+    Terminated with ``info["failure"]`` (None before) in ``FAILURES``: the state diverged, the trunk fell
     below ``min_trunk_clearance``, rose more than ``max_trunk_rise`` above its standing height
     (the four EDFs can lift 80 N against the robot's 43 N: a walking env is not a flying one),
     trunk or propulsion unit touched the scene, |roll| passed ``max_roll``, or a foot dropped
     off the beam. Truncation at 10 s is the registered TimeLimit.
 
     ## Version history
+    - HuskyWalk-v1, HuskyNarrowPath-v1, HuskyNarrowPathPush-v2: the observation's
+      ``previous_action`` is the action passed to the step that produced it (the ids as
+      released showed the action of the step before, ``previous_action_delay=1``; they stay
+      registered as they were). Every ``info`` has every key, ``failure`` included (None
+      while the episode runs); a ``physics_diverged`` step reports the last finite state.
     - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the roll PID survives
       part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
       beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more),
