@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 
@@ -23,18 +25,42 @@ BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
 }
 
 
-def make(name: str, env: gym.Env) -> Policy:
+def allowed_names() -> str:
+    """What a policy name may be, in words, for error messages."""
+    return (f"a baseline {sorted(BASELINES)}, a shipped agent {sorted(shipped_agents())}, "
+            "a run folder or a model .zip")
+
+
+def check_name(name: Any, argument: str = "name") -> str:
+    """``name`` as a string if it can name a policy (a baseline, a shipped agent, an existing run
+    folder or a path ending in .zip), else a ValueError naming ``argument`` and what is allowed.
+    Path objects are accepted as paths."""
+    if isinstance(name, os.PathLike):
+        name = os.fspath(name)
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"{argument} must be a non-empty policy name: {allowed_names()}; "
+                         f"got {name!r}")
+    if name in BASELINES or name in shipped_agents() or name.endswith(".zip") \
+            or Path(name).is_dir():
+        return name
+    if "/" in name or os.sep in name:
+        raise ValueError(f"policy {name!r}: no such run folder; {argument} must be "
+                         f"{allowed_names()}")
+    raise ValueError(f"unknown policy {name!r}; {argument} must be {allowed_names()}")
+
+
+def make(name: str | os.PathLike, env: gym.Env) -> Policy:
     """A policy for ``env``: a baseline or shipped agent by name, or a trained agent by run
-    folder or model zip."""
+    folder or model zip. A trained agent compares ``env`` (its id and ``config``) with the env
+    it was trained on: different spaces raise a ValueError, other differences that change
+    what the agent sees or does warn (``husky_gym.policies.agent.EnvMismatchWarning``)."""
+    name = check_name(name)
     if name in BASELINES:
         return BASELINES[name](env)
-    if name in shipped_agents() or name.endswith(".zip") or Path(name).is_dir():
-        from husky_gym.policies.agent import AgentPolicy
+    from husky_gym.policies.agent import AgentPolicy
 
-        return AgentPolicy.load(name, env)
-    raise ValueError(f"unknown policy {name!r}; available: {sorted(BASELINES)}, shipped "
-                     f"agents {sorted(shipped_agents())}, a run folder or a model .zip")
+    return AgentPolicy.load(name, env)
 
 
 __all__ = ["BASELINES", "GovernedPolicy", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy",
-           "make"]
+           "allowed_names", "check_name", "make"]

@@ -2,14 +2,27 @@
 
 ``AgentPolicy.load(path, env)`` accepts a shipped agent's name (``husky_gym.policies.shipped``),
 a run folder (its best model if present, else the final one) or a model zip; the observation
-statistics saved beside the model are applied to every observation, as during training. Spaces
-that do not match the env fail with a clear message.
+statistics saved beside the model are applied to every observation, as during training.
+
+The env an agent is made for is checked against the env it was trained on: the run's env id
+(args.yml) and env kwargs (config.yml) over the defaults that id registers. Observation or
+action spaces of other shapes raise a ValueError. Same spaces with another env id or other
+kwargs that change what the agent observes or what its actions do (``base_thrust``,
+``action_mode``, ``residual_scale``, ``frame_skip``, ``gait``, ...) warn with an
+``EnvMismatchWarning`` naming each difference. Kwargs that evaluation sets on purpose do not
+warn: randomisation ranges (``*_range``), pushes (``push_*``), observation and reset noise,
+reward weights and termination limits (they score an episode; the agent never sees them) and
+rendering. A model zip outside a run folder carries no env record and is checked on spaces only.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
+import re
+import warnings
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +32,51 @@ import numpy as np
 from husky_gym.policies.shipped import resolve
 
 _ALGOS = ("PPO", "SAC")
+_MODEL_FILES = ("best_model.zip", "model.zip")
+_SB3_MEMBERS = ("data", "policy.pth")  # what stable-baselines3 needs in a model zip
+_RUN_NAME_RE = re.compile(r"(.+)_\d+$")
+
+# EnvConfig fields that evaluation varies on purpose; any other difference warns.
+_EVALUATION_KWARGS = frozenset({
+    "observation_noise_scale", "reset_noise_scale",
+    "healthy_reward",  # the reward weights end in _weight
+    "max_roll", "min_trunk_clearance", "max_trunk_rise",
+    "render_mode", "width", "height", "camera_name",
+})
+
+
+class EnvMismatchWarning(UserWarning):
+    """A trained agent is made for an env configured unlike the env it was trained on."""
+
+
+def _is_evaluation_kwarg(name: str) -> bool:
+    return (name in _EVALUATION_KWARGS or name.endswith("_range") or name.startswith("push_")
+            or name.endswith("_weight"))
+
+
+def run_folder(path: Path) -> Path:
+    """The run folder of a run folder or of a model zip inside one (checkpoints/ included)."""
+    if path.is_dir():
+        return path
+    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
+
+
+def _check_zip(path: Path) -> None:
+    """A ValueError naming ``path`` unless it is a zip file holding a stable-baselines3 model."""
+    if not path.is_file():
+        raise ValueError(f"model {path}: no such file; a policy path must be a run folder or "
+                         "a model .zip")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.namelist()
+    except (zipfile.BadZipFile, EOFError, OSError) as err:
+        raise ValueError(f"model {path} is corrupt or truncated: not a readable zip file "
+                         f"({err})") from err
+    missing = [m for m in _SB3_MEMBERS if m not in members]
+    if missing:
+        shown = members[:10] + (["..."] if len(members) > 10 else [])
+        raise ValueError(f"model {path} is a zip file but not a stable-baselines3 model: it "
+                         f"lacks {' and '.join(map(repr, missing))} (it holds {shown})")
 
 
 def _resolve(path: Path) -> tuple[Path, Path | None]:
@@ -29,9 +87,13 @@ def _resolve(path: Path) -> tuple[Path, Path | None]:
             if (path / model).is_file():
                 stats_path = path / stats
                 return path / model, stats_path if stats_path.is_file() else None
-        raise ValueError(f"{path} holds neither best_model.zip nor model.zip")
-    if path.suffix != ".zip" or not path.is_file():
+        held = sorted(p.name for p in path.iterdir())
+        shown = held[:10] + (["..."] if len(held) > 10 else [])
+        raise ValueError(f"run folder {path} holds no model: expected best_model.zip or "
+                         f"model.zip in it (it holds {shown or 'nothing'})")
+    if path.suffix != ".zip":
         raise ValueError(f"a policy path must be a run folder or a model .zip, got {path}")
+    _check_zip(path)
     from husky_gym.training.trainer import vecnormalize_for
 
     return path, vecnormalize_for(path)
@@ -39,34 +101,121 @@ def _resolve(path: Path) -> tuple[Path, Path | None]:
 
 def training_env_kwargs(path: str | Path) -> dict[str, Any]:
     """The env kwargs a run was trained with (its config.yml), {} for a zip outside a run."""
-    path = resolve(path)
-    if path.is_dir():
-        run = path
-    else:
-        run = path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    kwargs = _recorded_env_kwargs(run_folder(resolve(path)))
+    return {} if kwargs is None else kwargs
+
+
+def _recorded_env_kwargs(run: Path) -> dict[str, Any] | None:
     config = run / "config.yml"
     if not config.is_file():
-        return {}
+        return None
     import yaml
 
     return dict((yaml.safe_load(config.read_text()) or {}).get("env_kwargs") or {})
 
 
+def trained_env_id(path: str | Path) -> str | None:
+    """The env id a run was trained on: its args.yml, else the folder name ``<env>_<n>`` when
+    that is a registered id, else None."""
+    run = run_folder(resolve(path))
+    args = run / "args.yml"
+    if args.is_file():
+        import yaml
+
+        env = (yaml.safe_load(args.read_text()) or {}).get("env")
+        if env:
+            return str(env)
+    m = _RUN_NAME_RE.fullmatch(run.name)
+    if m and m.group(1) in gym.registry:
+        return m.group(1)
+    return None
+
+
+@dataclass(frozen=True)
+class TrainedEnv:
+    """The env a run was trained on, as far as its folder records it (None: not recorded)."""
+
+    env_id: str | None
+    env_kwargs: dict[str, Any] | None
+
+    @classmethod
+    def of(cls, path: str | Path) -> TrainedEnv:
+        run = run_folder(resolve(path))
+        return cls(trained_env_id(run), _recorded_env_kwargs(run))
+
+    def differences(self, env: gym.Env) -> list[str]:
+        """``"<kwarg>: trained <value>, given <value>"`` for the env id and each kwarg that
+        differs and matters to the agent; [] when nothing is recorded to compare."""
+        out = []
+        given_id = _env_id(env)
+        if self.env_id is not None and given_id is not None and self.env_id != given_id:
+            out.append(f"env id: trained {self.env_id!r}, given {given_id!r}")
+        given = getattr(env.unwrapped, "config", None)
+        if self.env_kwargs is None or not dataclasses.is_dataclass(given) \
+                or not hasattr(given, "from_kwargs"):
+            return out
+        registered = gym.registry.get(self.env_id) if self.env_id is not None else None
+        if registered is not None:
+            base = dict(registered.kwargs)
+        else:  # the id is unknown: only the recorded kwargs can be compared
+            base = {f.name: getattr(given, f.name) for f in dataclasses.fields(given)}
+        try:
+            trained = type(given).from_kwargs(**{**base, **self.env_kwargs})
+        except (TypeError, ValueError) as err:
+            out.append(f"the training env kwargs {self.env_kwargs} no longer make an env "
+                       f"({err})")
+            return out
+        for f in dataclasses.fields(given):
+            if _is_evaluation_kwarg(f.name):
+                continue
+            ours, theirs = _value(given, f.name), _value(trained, f.name)
+            if ours != theirs:
+                out.append(f"{f.name}: trained {theirs!r}, given {ours!r}")
+        return out
+
+
+def _env_id(env: gym.Env) -> str | None:
+    spec = env.spec or getattr(env.unwrapped, "spec", None)
+    return spec.id if spec is not None else None
+
+
+def _value(config: Any, name: str) -> Any:
+    if name == "gait":  # None picks the scene's default gait
+        return getattr(config, "gait_name", config.gait)
+    return getattr(config, name)
+
+
 class AgentPolicy:
-    """A trained agent: normalises the observation like training did, then acts greedily."""
+    """A trained agent: normalises the observation like training did, then acts greedily.
+
+    With ``trained`` (what ``load`` reads from the run folder), ``env`` is checked against it:
+    see the module docstring."""
 
     def __init__(self, model: Any, env: gym.Env, obs_mean: np.ndarray | None = None,
                  obs_var: np.ndarray | None = None, clip_obs: float = 10.0,
-                 epsilon: float = 1e-8, name: str = "agent") -> None:
+                 epsilon: float = 1e-8, name: str = "agent",
+                 trained: TrainedEnv | None = None) -> None:
         self.model = model
         self.name = name
-        for what, theirs, ours in (("observation", model.observation_space,
-                                    env.observation_space),
-                                   ("action", model.action_space, env.action_space)):
-            if theirs.shape != ours.shape:
-                raise ValueError(f"{name}: the model's {what} space has shape {theirs.shape}, "
-                                 f"the env's {ours.shape}; it was trained on another env or "
-                                 "action_mode")
+        differences = trained.differences(env) if trained is not None else []
+        mismatched = [f"the model's {what} space has shape {theirs.shape}, the env's "
+                      f"{ours.shape}"
+                      for what, theirs, ours in (("observation", model.observation_space,
+                                                  env.observation_space),
+                                                 ("action", model.action_space,
+                                                  env.action_space))
+                      if theirs.shape != ours.shape]
+        if mismatched:
+            why = ("; ".join(differences) if differences
+                   else "it was trained on another env or action_mode")
+            raise ValueError(f"{name}: {'; '.join(mismatched)}, so it cannot act on this env. "
+                             f"Differences from its training env: {why}")
+        if differences:
+            warnings.warn(f"agent {name} is made for an env unlike the one it was trained on: "
+                          f"{'; '.join(differences)}. What it observes or what its actions do "
+                          "may differ here and its episodes may fail; make the env with the "
+                          "run's env id (args.yml) and env kwargs (config.yml) to evaluate it "
+                          "as trained.", EnvMismatchWarning, stacklevel=1)
         self.obs_mean, self.obs_var = obs_mean, obs_var
         self.clip_obs, self.epsilon = clip_obs, epsilon
 
@@ -82,11 +231,11 @@ class AgentPolicy:
                 model = algo.load(str(model_path), device=device)
                 break
             except (zipfile.BadZipFile, EOFError) as err:
-                raise ValueError(f"{model_path} is corrupt: {err}") from err
-            except (KeyError, ValueError, TypeError, RuntimeError) as err:
+                raise ValueError(f"model {model_path} is corrupt or truncated: {err}") from err
+            except (KeyError, ValueError, TypeError, RuntimeError, AssertionError) as err:
                 errors.append(f"{algo.__name__}: {err}")
         if model is None:
-            raise ValueError(f"{model_path} is not a {'/'.join(_ALGOS)} model ({errors})")
+            raise ValueError(f"model {model_path} is not a {'/'.join(_ALGOS)} model ({errors})")
         mean = var = None
         clip_obs, epsilon = 10.0, 1e-8
         if stats_path is not None:
@@ -98,7 +247,8 @@ class AgentPolicy:
             if getattr(stats, "norm_obs", False):
                 mean, var = stats.obs_rms.mean, stats.obs_rms.var
                 clip_obs, epsilon = stats.clip_obs, stats.epsilon
-        return cls(model, env, mean, var, clip_obs, epsilon, name=str(path))
+        return cls(model, env, mean, var, clip_obs, epsilon, name=str(path),
+                   trained=TrainedEnv.of(path))
 
     def normalise(self, observation: np.ndarray) -> np.ndarray:
         if self.obs_mean is None:
@@ -112,3 +262,7 @@ class AgentPolicy:
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         action, _ = self.model.predict(self.normalise(observation), deterministic=True)
         return action
+
+
+__all__ = ["AgentPolicy", "EnvMismatchWarning", "TrainedEnv", "run_folder", "trained_env_id",
+           "training_env_kwargs"]

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -39,42 +38,18 @@ import numpy as np
 import torch
 from torch import nn
 
-from husky_gym.policies.agent import AgentPolicy, training_env_kwargs
+from husky_gym.policies.agent import AgentPolicy, trained_env_id, training_env_kwargs
 from husky_gym.policies.shipped import resolve, shipped_agents
 
 FORMATS = ("torchscript", "onnx")
 METADATA_FILE = "metadata.json"
 FORMAT_VERSION = 1
-_RUN_NAME_RE = re.compile(r"(.+)_\d+$")
 
 
 def _husky_ids() -> list[str]:
     import husky_gym  # noqa: F401  (registers the ids)
 
     return sorted(k for k in gym.registry if k.startswith("Husky"))
-
-
-def _run_folder(path: Path) -> Path:
-    """The run folder of a run folder or of a model zip inside one (checkpoints/ included)."""
-    if path.is_dir():
-        return path
-    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
-
-
-def _trained_env_id(path: Path) -> str | None:
-    """The env id a run was trained on: its args.yml, else the folder name ``<env>_<n>``."""
-    run = _run_folder(path)
-    args = run / "args.yml"
-    if args.is_file():
-        import yaml
-
-        env = (yaml.safe_load(args.read_text()) or {}).get("env")
-        if env:
-            return str(env)
-    m = _RUN_NAME_RE.fullmatch(run.name)
-    if m and m.group(1) in gym.registry:
-        return m.group(1)
-    return None
 
 
 def load_agent(name: str, env_id: str | None = None) -> tuple[AgentPolicy, str, dict[str, Any]]:
@@ -91,7 +66,7 @@ def load_agent(name: str, env_id: str | None = None) -> tuple[AgentPolicy, str, 
                          f"{sorted(shipped_agents())}, a run folder (holding best_model.zip "
                          "or model.zip) or a model .zip file")
     if env_id is None:
-        env_id = _trained_env_id(path)
+        env_id = trained_env_id(path)
         if env_id is None:
             raise ValueError(f"cannot tell which env {name} was trained on (no args.yml "
                              f"beside it); pass --env, one of {_husky_ids()}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from husky_gym.training.evaluation import (
@@ -19,17 +20,43 @@ from husky_gym.training.evaluation import (
 from husky_gym.training.trainer import parse_env_kwargs
 
 
+def _integer(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``low``; argparse names the flag in its error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text}")
+        return value
+
+    return parse
+
+
+def _policy_name(text: str) -> str:
+    from husky_gym.policies import check_name
+
+    try:
+        return check_name(text, argument="each entry")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
-    p.add_argument("--policies", nargs="+", default=["open-loop", "pid"],
-                   help="baseline names (open-loop, pid, mpc, mpc+erg, pid+erg), run "
-                        "folders or model zips")
+    p.add_argument("--policies", nargs="+", default=["open-loop", "pid"], type=_policy_name,
+                   help="baseline names (open-loop, pid, mpc, mpc+erg, pid+erg), shipped "
+                        "agents, run folders or model zips")
     p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v0"])
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="applied to every env")
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=0, help="first seed; episodes use seed.. seed+N-1")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--episodes", type=_integer(1), default=20, help="episodes per policy and "
+                   "env (>= 1)")
+    p.add_argument("--seed", type=_integer(0), default=0,
+                   help="first seed (>= 0); episodes use seed.. seed+N-1")
+    p.add_argument("--workers", type=_integer(1), default=1, help="worker processes (>= 1)")
     p.add_argument("--out", type=Path, default=Path("results/eval"))
     p.add_argument("--video", action="store_true", help="mp4 (or gif) of one episode per policy")
     p.add_argument("--no-plots", action="store_true")
@@ -46,8 +73,6 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         kwargs = parse_env_kwargs(args.env_kwargs)
-        if args.episodes < 1:
-            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
         specs = [EnvSpec(env_id, kwargs) for env_id in args.envs]
         for spec in specs:  # fail fast, in this process, on any bad name or mismatch
             if spec.env_id not in gym.registry:

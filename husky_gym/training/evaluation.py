@@ -106,7 +106,7 @@ def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
             record.y_m.append(info["y_position"])
             record.thrust_n.append(list(map(float, thrust)))
             record.normal_n.append(list(map(float, info["foot_normal_force"])))
-        if frames is not None and steps % frame_every == 1:
+        if frames is not None and (steps - 1) % frame_every == 0:
             frames.append(env.render())
     distance = info["x_position"] - x0
     duration = steps * dt
@@ -131,6 +131,7 @@ def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
     the evaluation's own kwargs on top (pushes, friction...)."""
     from husky_gym import policies
 
+    name = policies.check_name(name)
     kwargs = {} if name in policies.BASELINES else _training_kwargs(name)
     return {**kwargs, **spec.kwargs}
 
