@@ -27,10 +27,16 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
 def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad; ZYX convention, extrinsic XYZ) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = quat.tolist() if isinstance(quat, np.ndarray) else quat
+    return np.array(rpy_of(w, x, y, z))
+
+
+def rpy_of(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """``quat_to_rpy`` on plain floats. Scalar libm calls, not numpy's: numpy's SIMD
+    transcendentals round differently, and a batch must give each robot the same bits."""
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    return roll, pitch, yaw
 
 
 class HuskySim:
@@ -268,6 +274,11 @@ class HuskySim:
         A plain loop: there are a handful of contacts, and numpy's per-call cost on arrays
         that small is several times the arithmetic. Sums run in contact order, as before.
         """
+        normal, tangential, touches = self.contact_sums()
+        return np.array(normal), np.array(tangential), touches
+
+    def contact_sums(self) -> tuple[list[float], list[float], bool]:
+        """``scan_contacts()`` as plain lists, for callers that stack many robots' sums."""
         d = self.data
         ncon = d.ncon
         normal = [0.0, 0.0, 0.0, 0.0]
@@ -277,7 +288,7 @@ class HuskySim:
             con = d.contact
             foot_of, robot, trunk = self._geom_foot_list, self._geom_robot_list, \
                 self._geom_trunk_list
-            kept = []
+            efc = frames = None
             for i, ((g0, g1), adr) in enumerate(zip(con.geom[:ncon].tolist(),
                                                     con.efc_address[:ncon].tolist())):
                 if robot[g0] and robot[g1]:
@@ -286,20 +297,18 @@ class HuskySim:
                     touches = True
                 foot = max(foot_of[g0], foot_of[g1])
                 if foot >= 0 and adr >= 0:
-                    kept.append((i, foot, adr))
-            if kept:
-                efc, frames = d.efc_force, con.frame
-                for i, foot, adr in kept:
+                    if efc is None:  # one conversion each, and only with a foot in contact
+                        efc, frames = d.efc_force.tolist(), con.frame[:ncon].tolist()
                     # Elliptic cones: the contact's first efc rows are its force in the contact
                     # frame (normal, tangent 1, tangent 2); frame rows 2 and 3 are the tangents.
-                    fn, f1, f2 = efc[adr:adr + 3].tolist()
-                    _, _, _, a0, a1, a2, b0, b1, b2 = frames[i].tolist()
+                    fn, f1, f2 = efc[adr:adr + 3]
+                    _, _, _, a0, a1, a2, b0, b1, b2 = frames[i]
                     normal[foot] += fn
                     tx[foot] += f1 * a0 + f2 * b0
                     ty[foot] += f1 * a1 + f2 * b1
                     tz[foot] += f1 * a2 + f2 * b2
         tangential = [math.sqrt(x * x + y * y + z * z) for x, y, z in zip(tx, ty, tz)]
-        return np.array(normal), np.array(tangential), touches
+        return normal, tangential, touches
 
     def self_contact_count(self) -> int:
         """Contacts between two parts of the robot (leg-leg, leg-trunk)."""

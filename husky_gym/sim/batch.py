@@ -1,0 +1,385 @@
+"""``HuskySimBatch``: N Husky robots of one model in one process, stepped and read together.
+
+Each robot has its own MjModel copy (domain randomisation changes model fields per robot) and
+its own MjData, wrapped in a ``HuskySim``, which stays the per-robot named accessor; the batch
+gathers their values into (N, ...) arrays and scatters (N, ...) writes to them. Robot k of a
+batch computes exactly what a lone ``HuskySim`` on a copy of the model computes from the same
+inputs, to the bit, whatever N and the thread count.
+
+Shapes follow the project's conventions: leading axis N (robots), feet (N, 4, ...) in the order
+FR, FL, BR, BL, joints (N, 12) leg-major (HF, HS, knee per leg), thrust (N, 4). Frames as in
+``husky_gym.sim.adapter``: "world" is MuJoCo's world frame, "body" the trunk frame.
+"""
+
+from __future__ import annotations
+
+import copy
+import queue
+import threading
+import weakref
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from husky_gym.sim.adapter import HuskySim, rpy_of
+
+
+@dataclass(frozen=True)
+class SimReading:
+    """What the sim shows of N robots at one instant, each field an (N, ...) float64 array
+    (``trunk_contact`` bool) made for this reading (some are views of one buffer made for it):
+    later steps and reads do not change it."""
+
+    time: np.ndarray  # (N,) simulation time, s
+    trunk_position: np.ndarray  # (N, 3) trunk frame origin, world, m
+    trunk_rpy: np.ndarray  # (N, 3) roll, pitch, yaw of the trunk, rad (ZYX)
+    gravity_body: np.ndarray  # (N, 3) unit gravity direction, body frame
+    angvel_body: np.ndarray  # (N, 3) trunk angular velocity, body frame, rad/s
+    linvel_body: np.ndarray  # (N, 3) trunk origin velocity, body frame, m/s
+    joint_positions: np.ndarray  # (N, 12) rad
+    joint_velocities: np.ndarray  # (N, 12) rad/s
+    thrust: np.ndarray  # (N, 4) thrust each EDF produces now (after the lag), N
+    foot_positions: np.ndarray  # (N, 4, 3) foot centre points, world, m
+    foot_velocities: np.ndarray  # (N, 4, 3) foot centre velocities, world, m/s
+    foot_normal: np.ndarray  # (N, 4) total normal force of foot-scene contacts, N
+    foot_tangential: np.ndarray  # (N, 4) magnitude of their total tangential force, N
+    trunk_contact: np.ndarray  # (N,) bool: trunk or propulsion unit touches the scene
+    com_position: np.ndarray  # (N, 3) whole robot's centre of mass, world, m
+    com_velocity: np.ndarray  # (N, 3) its velocity, world, m/s
+
+
+def _step_chunk(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], nstep: int) -> None:
+    step = mujoco.mj_step
+    for m, d in chunk:
+        step(m, d, nstep=nstep)
+
+
+def _worker(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], jobs: queue.SimpleQueue,
+            done: queue.SimpleQueue) -> None:
+    while True:
+        nstep = jobs.get()
+        if nstep is None:
+            return
+        try:
+            _step_chunk(chunk, nstep)
+        except BaseException as error:  # handed to the caller's thread, which raises it
+            done.put(error)
+        else:
+            done.put(None)
+
+
+class _StepPool:
+    """Persistent threads, each stepping a fixed contiguous chunk of the robots; the calling
+    thread steps the first chunk. mj_step releases the GIL, so the chunks run in parallel."""
+
+    def __init__(self, chunks: list[list[tuple[mujoco.MjModel, mujoco.MjData]]]) -> None:
+        self._own = chunks[0]
+        self._jobs = [queue.SimpleQueue() for _ in chunks[1:]]
+        self._done: queue.SimpleQueue = queue.SimpleQueue()
+        self._threads = [threading.Thread(target=_worker, args=(chunk, jobs, self._done),
+                                          name="husky-sim-step", daemon=True)
+                         for chunk, jobs in zip(chunks[1:], self._jobs)]
+        for t in self._threads:
+            t.start()
+
+    def run(self, nstep: int) -> None:
+        for jobs in self._jobs:
+            jobs.put(nstep)
+        error: BaseException | None = None
+        try:
+            _step_chunk(self._own, nstep)
+        except BaseException as e:
+            error = e
+        for _ in self._jobs:  # wait for every chunk, also after an error, before returning
+            result = self._done.get()
+            if error is None:
+                error = result
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        for jobs in self._jobs:
+            jobs.put(None)
+        for t in self._threads:
+            t.join()
+
+
+def _index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice where the ids are consecutive (views, cheaper to index), else the ids."""
+    idx = np.asarray(idx)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
+class HuskySimBatch:
+    """N Husky robots of one model: per-robot models and data, stepped on ``threads`` threads.
+
+    ``model`` is the template: each robot runs on its own copy, the template is not changed.
+    ``robots[k]`` is robot k's ``HuskySim`` (rendering, single-robot reads). ``threads=1``
+    steps the robots in a loop on the calling thread and starts no thread; ``threads > 1``
+    starts ``threads - 1`` persistent workers at the first step (``close()`` stops them).
+    Threads pay off only with idle cores; ``benchmarks/physics_threads.py`` measures them
+    against the loop and against ``mujoco.rollout``. Writes take (N, ...) arrays; operations
+    with a ``mask`` ((N,) bool, None for all) touch only the robots where it is True and leave
+    the others bit-for-bit unchanged. ``read()`` computes subtree velocities (mj_subtreeVel)
+    as ``HuskySim.com_velocity`` does; it changes no state.
+    """
+
+    def __init__(self, model: mujoco.MjModel, n: int, threads: int = 1) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n (the number of robots) must be an integer >= 1, got {n!r}")
+        if (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                or threads < 1):
+            raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+        self.n = int(n)
+        self.threads = int(threads)
+        self.robots: tuple[HuskySim, ...] = tuple(HuskySim(copy.copy(model))
+                                                  for _ in range(self.n))
+        self._setup()
+
+    # -- set-up, also after unpickling: ids, cached views of each MjData, scratch rows
+    def _setup(self) -> None:
+        n, first = self.n, self.robots[0]
+        model = first.model
+        self._pool: _StepPool | None = None
+        self._finalizer: weakref.finalize | None = None
+        self._pairs = [(s.model, s.data) for s in self.robots]
+        self._trunk = first.trunk_id
+        self._root_qpos, self._root_dof = first._root_qpos, first._root_dof
+        self._joint_q_cols = _index(first._joint_qpos)
+        self._joint_v_cols = _index(first._joint_dof)
+        self._thruster_cols, self._foot_cols = _index(first._thrusters), _index(first._foot_sites)
+        self._servo_index = _index(first._servos)
+        self._thruster_index = _index(first._thrusters)
+        self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
+        self._bad_warnings = _index(np.array(first._bad_warnings))
+        self._max_thrust = np.stack([s.max_thrust_n for s in self.robots])
+        self._state_spec = int(mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+                               | mujoco.mjtState.mjSTATE_ACT)
+        self._sizes = (model.nq, model.nv, model.nu, model.nsite)
+        self._state = np.empty((n, model.nq + model.nv + model.na))
+        self._warnings = np.empty((n, first.data.warning.number.size), dtype=np.int64)
+        self._footvel = np.empty((n, len(first._foot_site_list), 6))
+        # Views into each MjData's fixed-size fields (their memory never moves) and, for the
+        # foot velocities, into scratch rows: the per-robot loop does no attribute look-ups.
+        self._views = []
+        for k, s in enumerate(self.robots):
+            d = s.data
+            self._views.append((
+                s.model, d, s, d.qpos, d.qvel, d.xmat[self._trunk], d.subtree_com[self._trunk],
+                d.subtree_linvel[self._trunk], d.actuator_force, d.site_xpos,
+                [(site, self._footvel[k, i]) for i, site in enumerate(s._foot_site_list)],
+            ))
+        self._warning_views = [(s.data.warning.number, self._warnings[k])
+                               for k, s in enumerate(self.robots)]
+        self._state_rows = [(s.model, s.data, self._state[k]) for k, s in enumerate(self.robots)]
+
+    # -- pickling: threads do not pickle; the pool is rebuilt at the next step
+    def __getstate__(self) -> dict[str, Any]:
+        return {"n": self.n, "threads": self.threads, "robots": self.robots}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._setup()
+
+    def close(self) -> None:
+        """Stop the stepping threads (a later step starts them again)."""
+        if self._finalizer is not None:
+            self._finalizer()
+        self._pool = self._finalizer = None
+
+    # -- checks at the public edge: one cheap vectorised test per call
+    def _rows(self, name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+        a = np.asarray(value, dtype=np.float64)
+        if a.shape != (self.n, *shape):
+            raise ValueError(f"{name} must have shape {(self.n, *shape)}, got {a.shape}")
+        return a
+
+    def _selected(self, mask: Any) -> list[int]:
+        if mask is None:
+            return list(range(self.n))
+        m = np.asarray(mask)
+        if m.dtype != np.bool_ or m.shape != (self.n,):
+            raise ValueError(f"mask must be a bool array of shape ({self.n},) or None, got "
+                             f"{m.dtype} {m.shape}")
+        return np.flatnonzero(m).tolist()
+
+    # -- time and stepping
+    @property
+    def timestep(self) -> float:
+        """Physics step, s (the same for every robot)."""
+        return self.robots[0].timestep
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance every robot ``nstep`` physics steps."""
+        if nstep < 1:
+            raise ValueError(f"nstep must be >= 1, got {nstep!r}")
+        if self.threads == 1 or self.n == 1:
+            for m, d in self._pairs:
+                mujoco.mj_step(m, d, nstep=nstep)
+            return
+        if self._pool is None:
+            parts = min(self.threads, self.n)
+            bounds = [self.n * i // parts for i in range(parts + 1)]
+            self._pool = _StepPool([self._pairs[a:b] for a, b in zip(bounds, bounds[1:])])
+            self._finalizer = weakref.finalize(self, self._pool.close)
+        self._pool.run(nstep)
+
+    def reset(self, mask: Any = None) -> None:
+        """The masked robots back to the standing keyframe (pose, servo targets, zero thrust,
+        no external force), forward dynamics computed."""
+        for k in self._selected(mask):
+            self.robots[k].reset()
+
+    def forward(self, mask: Any = None) -> None:
+        """mj_forward for the masked robots (after writing their state directly)."""
+        for k in self._selected(mask):
+            mujoco.mj_forward(*self._pairs[k])
+
+    def diverged(self) -> np.ndarray:
+        """(N,) bool: the state is not finite or MuJoCo flagged an unstable step, as
+        ``HuskySim.diverged``."""
+        for number, row in self._warning_views:
+            row[:] = number
+        get_state, spec = mujoco.mj_getState, self._state_spec
+        for m, d, row in self._state_rows:
+            get_state(m, d, row, spec)
+        flagged = self._warnings[:, self._bad_warnings].any(axis=1)
+        return flagged | ~np.isfinite(self._state).all(axis=1)
+
+    # -- reading
+    def read(self) -> SimReading:
+        """Everything the env reads per step, for every robot: one pass over the robots into
+        fresh (N, ...) buffers, the fields views or vectorised functions of them (equal, to the
+        bit, to ``HuskySim``'s getters)."""
+        subtree_vel, object_vel = mujoco.mj_subtreeVel, mujoco.mj_objectVelocity
+        site_type = mujoco.mjtObj.mjOBJ_SITE
+        n, nq, nv, nu, nsite = self.n, *self._sizes
+        qpos_all, qvel_all = np.empty((n, nq)), np.empty((n, nv))
+        xmat_all, com_all, comvel_all = np.empty((n, 9)), np.empty((n, 3)), np.empty((n, 3))
+        force_all, site_all = np.empty((n, nu)), np.empty((n, nsite, 3))
+        times, contacts = [], []
+        for k, (m, d, sim, qpos, qvel, xmat, com, comvel, force, site,
+                foot_rows) in enumerate(self._views):
+            times.append(d.time)
+            qpos_all[k] = qpos
+            qvel_all[k] = qvel
+            xmat_all[k] = xmat
+            com_all[k] = com
+            subtree_vel(m, d)
+            comvel_all[k] = comvel
+            force_all[k] = force
+            site_all[k] = site
+            for foot_site, row in foot_rows:
+                object_vel(m, d, site_type, foot_site, row, 0)
+            contacts.append(sim.contact_sums())
+        a, dof = self._root_qpos, self._root_dof
+        # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
+        rotation_t = xmat_all.reshape(n, 3, 3).transpose(0, 2, 1)
+        normal, tangential, touches = zip(*contacts)
+        return SimReading(
+            time=np.array(times, dtype=np.float64),
+            trunk_position=qpos_all[:, a:a + 3],
+            trunk_rpy=np.array([rpy_of(*q) for q in qpos_all[:, a + 3:a + 7].tolist()]),
+            gravity_body=0.0 - xmat_all[:, 6:9],
+            angvel_body=qvel_all[:, dof + 3:dof + 6],
+            linvel_body=np.matmul(rotation_t, qvel_all[:, dof:dof + 3, None])[..., 0],
+            joint_positions=qpos_all[:, self._joint_q_cols],
+            joint_velocities=qvel_all[:, self._joint_v_cols],
+            thrust=force_all[:, self._thruster_cols],
+            foot_positions=site_all[:, self._foot_cols],
+            foot_velocities=self._footvel[:, :, 3:].copy(),
+            foot_normal=np.array(normal),
+            foot_tangential=np.array(tangential),
+            trunk_contact=np.array(touches, dtype=bool),
+            com_position=com_all,
+            com_velocity=comvel_all,
+        )
+
+    # -- writes, every robot
+    def set_joint_targets(self, q: Any) -> None:
+        """(N, 12) servo position targets, rad; MuJoCo clamps them to the joint ranges."""
+        q, i = self._rows("q", q, (12,)), self._servo_index
+        for (_, d), row in zip(self._pairs, q):
+            d.ctrl[i] = row
+
+    def set_thrust(self, thrust_n: Any) -> None:
+        """(N, 4) commanded thrust per EDF, N, clipped to [0, max]; the lag acts on it."""
+        t = self._rows("thrust_n", thrust_n, (4,))
+        t = np.minimum(np.maximum(t, 0.0), self._max_thrust)
+        i = self._thruster_index
+        for (_, d), row in zip(self._pairs, t):
+            d.ctrl[i] = row
+
+    def set_thrust_state(self, thrust_n: Any) -> None:
+        """(N, 4) lagged thrust itself (as if spooled up), N."""
+        t, i = self._rows("thrust_n", thrust_n, (4,)), self._thrust_act_index
+        for (_, d), row in zip(self._pairs, t):
+            d.act[i] = row
+
+    def apply_trunk_force(self, force_world: Any) -> None:
+        """(N, 3) external force at each trunk's centre of mass, N, world frame, until
+        changed."""
+        f, trunk = self._rows("force_world", force_world, (3,)), self._trunk
+        for (_, d), row in zip(self._pairs, f):
+            d.xfrc_applied[trunk, :3] = row
+
+    # -- writes, masked robots
+    def set_joint_state(self, q: Any, qd: Any = None, mask: Any = None) -> None:
+        """(N, 12) joint angles, rad, and velocities, rad/s (None: zero) of the masked robots;
+        call ``forward(mask)`` afterwards for the derived quantities."""
+        q = self._rows("q", q, (12,))
+        qd = None if qd is None else self._rows("qd", qd, (12,))
+        for k in self._selected(mask):
+            self.robots[k].set_joint_state(q[k], None if qd is None else qd[k])
+
+    # -- model parameters (domain randomisation), masked robots
+    def _per_robot(self, name: str, value: Any, mask: Any) -> tuple[np.ndarray, list[int]]:
+        return self._rows(name, value, ()), self._selected(mask)
+
+    def set_friction_scale(self, scale: Any, mask: Any = None) -> None:
+        """(N,) sliding friction of every geom = nominal x scale."""
+        scale, ks = self._per_robot("scale", scale, mask)
+        for k in ks:
+            self.robots[k].set_friction_scale(float(scale[k]))
+
+    def set_trunk_mass_scale(self, scale: Any, mask: Any = None) -> None:
+        """(N,) trunk mass and inertia = nominal x scale."""
+        scale, ks = self._per_robot("scale", scale, mask)
+        for k in ks:
+            self.robots[k].set_trunk_mass_scale(float(scale[k]))
+
+    def set_thrust_gain(self, gain: Any, mask: Any = None) -> None:
+        """(N,) produced thrust = gain x commanded thrust."""
+        gain, ks = self._per_robot("gain", gain, mask)
+        for k in ks:
+            self.robots[k].set_thrust_gain(float(gain[k]))
+
+    def set_servo_gain_scale(self, scale: Any, mask: Any = None) -> None:
+        """(N,) servo stiffness and damping = nominal x scale."""
+        scale, ks = self._per_robot("scale", scale, mask)
+        for k in ks:
+            self.robots[k].set_servo_gain_scale(float(scale[k]))
+
+    def set_beam_width(self, width_m: Any, mask: Any = None) -> None:
+        """(N,) beam width, m (beam scene only)."""
+        width_m, ks = self._per_robot("width_m", width_m, mask)
+        for k in ks:
+            self.robots[k].set_beam_width(float(width_m[k]))
+
+    def set_thrust_time_constant(self, tau_s: float) -> None:
+        """First-order lag of every EDF of every robot, s; 0 removes the lag."""
+        for s in self.robots:
+            s.set_thrust_time_constant(tau_s)
+
+    def friction_coefficient(self) -> np.ndarray:
+        """(N,) sliding friction of the feet against the scene."""
+        return np.array([s.friction_coefficient() for s in self.robots])
+
+    @property
+    def total_mass_kg(self) -> np.ndarray:
+        """(N,) whole robot's mass, kg."""
+        return np.array([s.total_mass_kg for s in self.robots])

@@ -1,0 +1,293 @@
+"""HuskySimBatch: N robots equal N lone HuskySims to the bit; masks, reads, pickling."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import threading
+
+import mujoco
+import numpy as np
+import pytest
+
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import FootParams, RobotParams, SceneParams
+from husky_gym.sim import HuskySim, HuskySimBatch, SimReading
+
+_INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+_FIELDS = tuple(SimReading.__dataclass_fields__)
+
+
+@pytest.fixture(scope="module")
+def beam_model() -> mujoco.MjModel:
+    return build_model(RobotParams(foot=FootParams(kind="cross")), SceneParams(name="beam"))
+
+
+def _state(sim: HuskySim) -> np.ndarray:
+    """Everything mj_step integrates from (time, qpos, qvel, act, warm start, inputs, ...)."""
+    out = np.empty(mujoco.mj_stateSize(sim.model, _INTEGRATION))
+    mujoco.mj_getState(sim.model, sim.data, out, _INTEGRATION)
+    return out
+
+
+def _getters(sim: HuskySim) -> dict[str, np.ndarray]:
+    """What read() returns for one robot, from HuskySim's individual getters."""
+    normal, tangential, touches = sim.scan_contacts()
+    return {
+        "time": np.float64(sim.time), "trunk_position": sim.trunk_position(),
+        "trunk_rpy": sim.trunk_rpy(), "gravity_body": sim.gravity_body(),
+        "angvel_body": sim.trunk_angvel_body(), "linvel_body": sim.trunk_linvel_body(),
+        "joint_positions": sim.joint_positions(), "joint_velocities": sim.joint_velocities(),
+        "thrust": sim.thrust(), "foot_positions": sim.foot_positions_world(),
+        "foot_velocities": sim.foot_velocities_world(), "foot_normal": normal,
+        "foot_tangential": tangential, "trunk_contact": np.bool_(touches),
+        "com_position": sim.com_position(), "com_velocity": sim.com_velocity(),
+    }
+
+
+def _assert_reading_is_the_getters(reading: SimReading, sims: list[HuskySim]) -> None:
+    n = len(sims)
+    for k, sim in enumerate(sims):
+        expected = _getters(sim)
+        for name in _FIELDS:
+            got = getattr(reading, name)
+            assert got.shape[0] == n, name
+            want = expected[name]
+            assert got.dtype == want.dtype and np.array_equal(got[k], want), (name, k)
+
+
+def _randomisation(n: int, seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {"friction": rng.uniform(0.6, 1.4, n), "mass": rng.uniform(0.8, 1.2, n),
+            "gain": rng.uniform(0.8, 1.2, n), "servo": rng.uniform(0.8, 1.2, n),
+            "width": rng.uniform(0.06, 0.12, n)}
+
+
+def _randomise_batch(batch: HuskySimBatch, r: dict[str, np.ndarray], mask=None) -> None:
+    batch.set_friction_scale(r["friction"], mask)
+    batch.set_beam_width(r["width"], mask)
+    batch.set_trunk_mass_scale(r["mass"], mask)
+    batch.set_thrust_gain(r["gain"], mask)
+    batch.set_servo_gain_scale(r["servo"], mask)
+
+
+def _randomise_single(sim: HuskySim, r: dict[str, np.ndarray], k: int) -> None:
+    sim.set_friction_scale(float(r["friction"][k]))
+    sim.set_beam_width(float(r["width"][k]))
+    sim.set_trunk_mass_scale(float(r["mass"][k]))
+    sim.set_thrust_gain(float(r["gain"][k]))
+    sim.set_servo_gain_scale(float(r["servo"][k]))
+
+
+class _Drive:
+    """Random-ish inputs for n robots: servo targets about the stance, thrust, side pushes."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.n = n
+
+    def __call__(self, joints: np.ndarray) -> tuple[np.ndarray, ...]:
+        rng, n = self.rng, self.n
+        return (joints + rng.normal(0.0, 0.2, (n, 12)), rng.uniform(-2.0, 25.0, (n, 4)),
+                rng.normal(0.0, 3.0, (n, 3)))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("n", [1, 3, 64])
+def test_batch_equals_lone_sims_to_the_bit(beam_model, n: int, threads: int) -> None:
+    batch = HuskySimBatch(beam_model, n, threads=threads)
+    sims = [HuskySim(copy.copy(beam_model)) for _ in range(n)]
+    r = _randomisation(n, seed=1)
+    _randomise_batch(batch, r)
+    batch.set_thrust_time_constant(0.03)
+    for k, sim in enumerate(sims):
+        _randomise_single(sim, r, k)
+        sim.set_thrust_time_constant(0.03)
+    batch.reset()
+    for sim in sims:
+        sim.reset()
+    np.testing.assert_array_equal(batch.friction_coefficient(),
+                                  [s.friction_coefficient() for s in sims])
+    np.testing.assert_array_equal(batch.total_mass_kg, [s.total_mass_kg for s in sims])
+    drive = _Drive(n, seed=2)
+    for _ in range(20):
+        q, thrust, push = drive(batch.read().joint_positions)
+        batch.set_joint_targets(q)
+        batch.set_thrust(thrust)
+        batch.apply_trunk_force(push)
+        batch.step(5)
+        for k, sim in enumerate(sims):
+            sim.set_joint_targets(q[k])
+            sim.set_thrust(thrust[k])
+            sim.apply_trunk_force(push[k])
+            sim.step(5)
+            assert np.array_equal(_state(batch.robots[k]), _state(sim)), k
+        _assert_reading_is_the_getters(batch.read(), sims)
+    assert not batch.diverged().any()
+    batch.close()
+
+
+def test_threads_one_starts_no_thread(beam_model) -> None:
+    before = threading.active_count()
+    batch = HuskySimBatch(beam_model, 4, threads=1)
+    batch.reset()
+    batch.step(5)
+    assert threading.active_count() == before and batch._pool is None
+    pooled = HuskySimBatch(beam_model, 4, threads=2)
+    pooled.reset()
+    pooled.step(5)
+    assert threading.active_count() == before + 1  # the caller steps one chunk itself
+    pooled.close()
+    assert threading.active_count() == before
+    pooled.step(5)  # starts again
+    assert threading.active_count() == before + 1
+    del pooled  # the threads end with the batch
+    assert threading.active_count() == before
+
+
+def test_read_is_the_getters_while_walking_falling_and_flying(beam_model) -> None:
+    n = 3
+    batch = HuskySimBatch(beam_model, n)
+    batch.reset()
+    rng = np.random.default_rng(6)
+    touched = in_contact = False
+    for k in range(300):
+        batch.set_joint_targets(batch.read().joint_positions + rng.normal(0, 0.3, (n, 12)))
+        batch.set_thrust(rng.uniform(0, 12, (n, 4)))
+        if k % 100 == 60:
+            for sim in batch.robots:
+                sim.data.qvel[:6] += rng.normal(0, 2.0, 6)  # knock them over now and then
+        batch.step(5)
+        reading = batch.read()
+        _assert_reading_is_the_getters(reading, list(batch.robots))
+        touched |= bool(reading.trunk_contact.any())
+        in_contact |= bool((reading.foot_normal > 0).any())
+    assert touched and in_contact  # both contact branches ran
+
+
+def test_reading_is_a_snapshot(beam_model) -> None:
+    batch = HuskySimBatch(beam_model, 2)
+    batch.reset()
+    first = batch.read()
+    kept = {name: getattr(first, name).copy() for name in _FIELDS}
+    batch.step(20)
+    for name in _FIELDS:
+        assert np.array_equal(getattr(first, name), kept[name]), name
+    with pytest.raises(AttributeError):
+        first.time = np.zeros(2)
+
+
+def test_masked_reset_and_randomisation_touch_only_the_masked_robots(beam_model) -> None:
+    n = 4
+    template = pickle.dumps(beam_model)
+    batch = HuskySimBatch(beam_model, n)
+    batch.reset()
+    drive = _Drive(n, seed=3)
+    for _ in range(10):
+        q, thrust, push = drive(batch.read().joint_positions)
+        batch.set_joint_targets(q)
+        batch.set_thrust(thrust)
+        batch.apply_trunk_force(push)
+        batch.step(5)
+    mask = np.array([False, True, False, True])
+    q = np.tile(batch.robots[1].joint_positions(), (n, 1)) + 0.01
+    qd = np.full((n, 12), 0.5)
+    before = [(pickle.dumps(s.model), pickle.dumps(s.data)) for s in batch.robots]
+    r = _randomisation(n, seed=4)
+    _randomise_batch(batch, r, mask)
+    batch.reset(mask)
+    batch.set_joint_state(q, qd, mask)
+    batch.forward(mask)
+    for k, sim in enumerate(batch.robots):
+        if not mask[k]:
+            assert (pickle.dumps(sim.model), pickle.dumps(sim.data)) == before[k], k
+            continue
+        alone = HuskySim(copy.copy(beam_model))
+        _randomise_single(alone, r, k)
+        alone.reset()
+        alone.set_joint_state(q[k], qd[k])
+        alone.forward()
+        assert pickle.dumps(sim.model) == pickle.dumps(alone.model), k
+        assert np.array_equal(_state(sim), _state(alone)), k
+        assert sim.beam_width() == pytest.approx(r["width"][k])
+    friction = batch.friction_coefficient()
+    assert friction[0] == friction[2] != friction[1]
+    assert pickle.dumps(beam_model) == template  # the template is the robots' copy source only
+
+
+def test_pickling_mid_run_continues_identically(beam_model) -> None:
+    batch = HuskySimBatch(beam_model, 3, threads=2)
+    batch.set_friction_scale(np.array([0.7, 1.0, 1.3]))
+    batch.reset()
+    drive = _Drive(3, seed=5)
+    for _ in range(10):
+        batch.set_joint_targets(drive(batch.read().joint_positions)[0])
+        batch.step(5)
+    copy_ = pickle.loads(pickle.dumps(batch))
+    assert copy_._pool is None and copy_.threads == 2
+    for sim, (m, d) in zip(copy_.robots, copy_._pairs):
+        assert sim.model is m and sim.data is d
+    drive_a, drive_b = _Drive(3, seed=6), _Drive(3, seed=6)
+    for _ in range(20):
+        for b, drive in ((batch, drive_a), (copy_, drive_b)):
+            q, thrust, push = drive(b.read().joint_positions)
+            b.set_joint_targets(q)
+            b.set_thrust(thrust)
+            b.apply_trunk_force(push)
+            b.step(5)
+        for k in range(3):
+            assert np.array_equal(_state(batch.robots[k]), _state(copy_.robots[k])), k
+        a, b = batch.read(), copy_.read()
+        for name in _FIELDS:
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    batch.close()
+    copy_.close()
+
+
+def test_diverged_flags_only_the_blown_up_robot(beam_model) -> None:
+    batch = HuskySimBatch(beam_model, 3, threads=2)
+    batch.set_thrust_gain(np.array([1.0, 1e6, 1.0]))
+    batch.reset()
+    assert not batch.diverged().any()
+    full = np.full((3, 4), 20.0)
+    batch.set_thrust(full)
+    batch.set_thrust_state(full)
+    batch.step(5)
+    np.testing.assert_array_equal(batch.diverged(), [False, True, False])
+    np.testing.assert_array_equal(batch.diverged(), [s.diverged() for s in batch.robots])
+    batch.reset(np.array([False, True, False]))
+    batch.robots[2].data.qvel[0] = np.nan  # the state check, besides MuJoCo's warnings
+    np.testing.assert_array_equal(batch.diverged(), [False, False, True])
+    batch.close()
+
+
+def test_writes_and_clipping(beam_model) -> None:
+    batch = HuskySimBatch(beam_model, 2)
+    batch.reset()
+    batch.set_thrust(np.array([[-5.0, 5.0, 50.0, 0.0], [1.0, 2.0, 3.0, 4.0]]))
+    np.testing.assert_array_equal(batch.robots[0].thrust_command(), [0.0, 5.0, 20.0, 0.0])
+    np.testing.assert_array_equal(batch.robots[1].thrust_command(), [1.0, 2.0, 3.0, 4.0])
+    batch.set_thrust_state(np.array([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]))
+    np.testing.assert_array_equal(batch.robots[1].data.act[:4], [5.0, 6.0, 7.0, 8.0])
+    batch.apply_trunk_force(np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]))
+    trunk = batch.robots[1].trunk_id
+    np.testing.assert_array_equal(batch.robots[1].data.xfrc_applied[trunk], [4, 5, 6, 0, 0, 0])
+    q = np.arange(24.0).reshape(2, 12) * 0.01
+    batch.set_joint_targets(q)
+    np.testing.assert_array_equal(batch.robots[1].joint_targets(), q[1])
+
+
+def test_bad_arguments_fail_clearly(beam_model) -> None:
+    with pytest.raises(ValueError, match="n "):
+        HuskySimBatch(beam_model, 0)
+    with pytest.raises(ValueError, match="threads"):
+        HuskySimBatch(beam_model, 2, threads=0)
+    batch = HuskySimBatch(beam_model, 2)
+    with pytest.raises(ValueError, match=r"q must have shape \(2, 12\)"):
+        batch.set_joint_targets(np.zeros(12))
+    with pytest.raises(ValueError, match="mask"):
+        batch.reset(np.array([1, 0]))
+    with pytest.raises(ValueError, match="scale"):
+        batch.set_friction_scale(1.0)
+    with pytest.raises(ValueError, match="nstep"):
+        batch.step(0)
