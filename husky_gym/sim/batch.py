@@ -300,25 +300,27 @@ class HuskySimBatch:
         )
 
     # -- writes, every robot
-    def set_joint_targets(self, q: Any) -> None:
-        """(N, 12) servo position targets, rad; MuJoCo clamps them to the joint ranges."""
+    def set_joint_targets(self, q: Any, mask: Any = None) -> None:
+        """(N, 12) servo position targets, rad, of the masked robots (None: all); MuJoCo
+        clamps them to the joint ranges."""
         q, i = self._rows("q", q, (12,)), self._servo_index
-        for (_, d), row in zip(self._pairs, q):
-            d.ctrl[i] = row
+        for k in self._selected(mask):
+            self._pairs[k][1].ctrl[i] = q[k]
 
-    def set_thrust(self, thrust_n: Any) -> None:
-        """(N, 4) commanded thrust per EDF, N, clipped to [0, max]; the lag acts on it."""
+    def set_thrust(self, thrust_n: Any, mask: Any = None) -> None:
+        """(N, 4) commanded thrust per EDF, N, clipped to [0, max], of the masked robots
+        (None: all); the lag acts on it."""
         t = self._rows("thrust_n", thrust_n, (4,))
         t = np.minimum(np.maximum(t, 0.0), self._max_thrust)
         i = self._thruster_index
-        for (_, d), row in zip(self._pairs, t):
-            d.ctrl[i] = row
+        for k in self._selected(mask):
+            self._pairs[k][1].ctrl[i] = t[k]
 
-    def set_thrust_state(self, thrust_n: Any) -> None:
-        """(N, 4) lagged thrust itself (as if spooled up), N."""
+    def set_thrust_state(self, thrust_n: Any, mask: Any = None) -> None:
+        """(N, 4) lagged thrust itself (as if spooled up), N, of the masked robots."""
         t, i = self._rows("thrust_n", thrust_n, (4,)), self._thrust_act_index
-        for (_, d), row in zip(self._pairs, t):
-            d.act[i] = row
+        for k in self._selected(mask):
+            self._pairs[k][1].act[i] = t[k]
 
     def apply_trunk_force(self, force_world: Any) -> None:
         """(N, 3) external force at each trunk's centre of mass, N, world frame, until
