@@ -1,7 +1,7 @@
 """Wall time of the thrust MPC's control update along closed-loop episodes, and HROM vs MuJoCo.
 
     python benchmarks/mpc_timing.py [--episodes 3] [--steps 1000] [--seed 0] [--repeats 21]
-                                    [--inner 200] [--json PATH]
+                                    [--inner 200] [--solver daqp] [--json PATH]
 
 1. Control updates. ``MPCPolicy`` drives HuskyNarrowPathPush-v0 (one env per configuration) in
    three configurations: the fixed model (the default, linearised once at construction),
@@ -10,11 +10,12 @@
    episode that ends earlier (termination or the 10 s time limit) is restarted (``env.reset()``
    without a seed) until the seed's steps are done. The configurations are interleaved seed by
    seed, so a change of the machine's load hits all three alike. Per update (``ThrustMPC.timing``
-   and ``MPCDiagnostics``): linearisation + discretisation + model update (0 for the fixed
-   model), the QP (the whole ``LinearMPC.solve`` call), OSQP's own solve time (part of the QP),
-   the whole update, and the policy's ``act`` (state, update, allocation); median and 99th
-   percentile in microseconds, OSQP iterations (median), fallbacks, and the realtime factor of
-   the MPC alone: env step (10 ms of simulated time) / median update.
+   and ``MPCDiagnostics``, one robot): linearisation + discretisation + model update (0 for the
+   fixed model), the QP (the whole ``LinearMPC`` solve call), the QP solver's own solve time
+   (part of the QP; DAQP unless ``--solver osqp``), the whole update, and the policy's ``act``
+   (state, update, allocation); median and 99th percentile in microseconds, solver iterations
+   (median), fallbacks, and the realtime factor of the MPC alone: env step (10 ms of simulated
+   time) / median update. ``benchmarks/mpc_batch.py`` times the update for batches of robots.
 2. Control quality per configuration over the same steps: seeds that ran all their steps
    without a termination, terminations and their causes, RMS and max trunk roll (degrees).
 3. Model steps (median over ``--repeats`` blocks of ``--inner`` calls, each call from the same
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import json
 import statistics
 import time
@@ -50,6 +52,8 @@ from husky_gym.control.linearize import (
     discretize_zoh,
     linearize_attitude,
 )
+from husky_gym.control.mpc import SOLVERS
+from husky_gym.control.thrust_mpc import default_params
 from husky_gym.dynamics.hrom import HROM
 from husky_gym.policies.mpc import MPCPolicy
 from husky_gym.robot.model import build_model
@@ -64,7 +68,7 @@ CONFIGS: dict[str, dict] = {
 AIM_MEDIAN_US = 1000.0
 AIM_P99_US = 3000.0
 HROM_DT_S = 0.002
-FIELDS = ("linearize", "qp", "osqp", "update", "act")
+FIELDS = ("linearize", "qp", "solver", "update", "act")
 
 
 class Record:
@@ -96,7 +100,7 @@ def run_seed(env: gym.Env, policy: MPCPolicy, seed: int, steps: int, rec: Record
     """``steps`` control steps from ``env.reset(seed)``, restarting episodes that end."""
     obs, info = env.reset(seed=seed)
     policy.reset(seed)
-    fallbacks0 = policy.fallbacks
+    fallbacks0 = int(np.sum(policy.fallbacks))  # (1,) per robot, counted in place
     clean = True
     for _ in range(steps):
         start = time.perf_counter()
@@ -106,10 +110,10 @@ def run_seed(env: gym.Env, policy: MPCPolicy, seed: int, steps: int, rec: Record
         s = rec.samples
         s["linearize"].append(timing.linearize_s)
         s["qp"].append(timing.qp_s)
-        s["osqp"].append(diag.solve_time_s)
+        s["solver"].append(float(diag.solve_time_s[0]))
         s["update"].append(timing.total_s)
         s["act"].append(act_s)
-        rec.iterations.append(diag.iterations)
+        rec.iterations.append(int(diag.iterations[0]))
         obs, _, terminated, truncated, info = env.step(action)
         rec.rolls.append(float(info["roll"]))
         if terminated:
@@ -118,20 +122,22 @@ def run_seed(env: gym.Env, policy: MPCPolicy, seed: int, steps: int, rec: Record
         if terminated or truncated:
             obs, info = env.reset()
             policy.reset()
-    rec.fallbacks += policy.fallbacks - fallbacks0
+    rec.fallbacks += int(np.sum(policy.fallbacks)) - fallbacks0
     rec.seeds += 1
     rec.clean_seeds += clean
 
 
-def closed_loop(episodes: int, steps: int, seed: int) -> tuple[dict[str, Record], list[float],
-                                                               float]:
+def closed_loop(episodes: int, steps: int, seed: int, solver: str = "daqp"
+                ) -> tuple[dict[str, Record], list[float], float]:
     """All configurations, interleaved seed by seed; also MuJoCo's in-loop step times."""
     mj_steps: list[float] = []
     envs, policies, records = {}, {}, {}
+    params = dataclasses.replace(default_params(), solver=solver)
     for name, kwargs in CONFIGS.items():
         env = gym.make(ENV_ID)
         _timed_step(env.unwrapped.sim, mj_steps)
-        envs[name], policies[name], records[name] = env, MPCPolicy(env, **kwargs), Record()
+        envs[name], policies[name], records[name] = env, MPCPolicy(env, params, **kwargs), \
+            Record()
     env_dt = float(next(iter(envs.values())).unwrapped.dt)
     for s in range(seed, seed + episodes):
         for name in CONFIGS:
@@ -220,7 +226,7 @@ def summarise(rec: Record, env_dt: float) -> dict:
     return {
         **s,
         "updates": len(rec.samples["update"]),
-        "osqp_iterations_median": float(np.median(rec.iterations)),
+        "solver_iterations_median": float(np.median(rec.iterations)),
         "fallbacks": rec.fallbacks,
         "realtime_factor": 1e6 * env_dt / update["median_us"],
         "aim_median_met": update["median_us"] <= AIM_MEDIAN_US,
@@ -242,30 +248,32 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=21, help="blocks per model-step timing")
     parser.add_argument("--inner", type=int, default=200, help="calls per block")
+    parser.add_argument("--solver", choices=SOLVERS, default="daqp", help="the QP solver")
     parser.add_argument("--json", default=None, help="also write the results to this file")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 1 or args.repeats < 1 or args.inner < 1:
         parser.error("--episodes, --steps, --repeats and --inner must be >= 1")
 
     wall = time.perf_counter()
-    records, mj_in_loop, env_dt = closed_loop(args.episodes, args.steps, args.seed)
+    records, mj_in_loop, env_dt = closed_loop(args.episodes, args.steps, args.seed, args.solver)
     results = {name: summarise(rec, env_dt) for name, rec in records.items()}
     steps = model_steps(args.repeats, args.inner)
     steps["mujoco_in_episodes"] = statistics.median(mj_in_loop)
 
     fixed = results["fixed"]["update"]["median_us"]
-    print(f"{ENV_ID}, MPCPolicy: seeds {args.seed}..{args.seed + args.episodes - 1} x "
+    print(f"{ENV_ID}, MPCPolicy ({args.solver}): seeds {args.seed}.."
+          f"{args.seed + args.episodes - 1} x "
           f"{args.steps} control steps per configuration (configurations interleaved by seed)")
     print(f"control step {1e3 * env_dt:.0f} ms; times in us per update, median / p99; "
           f"aims: update median <= {AIM_MEDIAN_US:.0f} us, p99 <= {AIM_P99_US:.0f} us")
-    print(f"{'config':<12} {'linearize':>13} {'QP wall':>13} {'OSQP':>13} {'update':>13} "
+    print(f"{'config':<12} {'linearize':>13} {'QP wall':>13} {'solver':>13} {'update':>13} "
           f"{'act':>13} {'vs fixed':>8} {'RT x':>6} {'iters':>5} {'fallbk':>6}  aims med/p99")
     for name, r in results.items():
         cells = " ".join(f"{r[f]['median_us']:>6.0f}/{r[f]['p99_us']:<6.0f}" for f in FIELDS)
         aims = (f"{'ok' if r['aim_median_met'] else 'MISS'}/"
                 f"{'ok' if r['aim_p99_met'] else 'MISS'}")
         print(f"{name:<12} {cells} {r['update']['median_us'] / fixed:>8.2f} "
-              f"{r['realtime_factor']:>6.1f} {r['osqp_iterations_median']:>5.0f} "
+              f"{r['realtime_factor']:>6.1f} {r['solver_iterations_median']:>5.0f} "
               f"{r['fallbacks']:>6}  {aims}")
     print("RT x = 10 ms of simulated time / median update (the MPC alone); act = the policy's "
           "act (state + update + allocation)")
@@ -297,7 +305,8 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"HROM (ground on) / MuJoCo per 2 ms step: {steps['hrom_ground'] / mj:.2f}; "
           f"total run {time.perf_counter() - wall:.0f} s")
 
-    report = {"env": ENV_ID, "seeds": list(range(args.seed, args.seed + args.episodes)),
+    report = {"env": ENV_ID, "solver": args.solver,
+              "seeds": list(range(args.seed, args.seed + args.episodes)),
               "steps": args.steps, "env_dt_s": env_dt, "hrom_dt_s": HROM_DT_S,
               "aims_us": {"median": AIM_MEDIAN_US, "p99": AIM_P99_US},
               "configs": results, "model_steps_s": steps}

@@ -1,11 +1,23 @@
 """
-``ThrustMPC``: the balance MPC of the Husky Carbon on its four EDF forces (numpy + OSQP).
+``ThrustMPC``: the balance MPC of the Husky Carbon on its four EDF forces (numpy + DAQP).
 
-One control update: the MPC state from the measured attitude (and the thrust the EDFs produce),
-optionally a fresh linearisation about it, the QP of ``husky_gym.control.mpc.LinearMPC``
-(warm-started, set up once), and the four EDF forces of the first planned input. The
-environments use it as ``base_thrust="mpc"``; ``husky_gym.policies.mpc.MPCPolicy`` wraps it
-as a policy over the env's wrench action. Nothing here touches MuJoCo.
+One control update, for N robots at once: the MPC states from the measured attitudes (and the
+thrust the EDFs produce), optionally a fresh linearisation about each, the QPs of
+``husky_gym.control.mpc.LinearMPC`` (warm-started per robot, set up once), and the four EDF
+forces of each robot's first planned input. It is a ``ThrustController``
+(``husky_gym.control.protocol``): ``controller(measured)`` reads a ``BalanceInput`` and returns
+(N, 4) commands. The environments use it as ``base_thrust="mpc"``;
+``husky_gym.policies.mpc.MPCPolicy`` wraps it as a policy over the env's wrench action. Nothing
+here touches MuJoCo.
+
+Batch and solver: with the fixed model every robot's QP has the same matrices; only the
+initial state and the phi reference (levelling) differ. ``LinearMPC`` condenses it once (one
+factorised Hessian for the batch) and DAQP solves each robot's QP exactly from its own warm
+start, so robot k of a batch gets, to the bit, what a single controller fed its measurements
+gets. ``MPCParams(solver="osqp")`` keeps the earlier scheme (the sparse QP, one OSQP
+workspace per robot, eps 1e-3), whose answers lie within OSQP's tolerance of DAQP's (median
+1e-3 N, up to about 1 N on saturated plans). ``benchmarks/mpc_batch.py`` times both against
+N; with ``relinearize=True`` each robot keeps its own model and QP.
 
 State (the first four are ``linearize``'s attitude error-state)::
 
@@ -87,8 +99,8 @@ slow outer loop moves the phi reference to level the trunk on average::
     phi_ref = clip(-k_level * integral(trunk roll dt), -limit, +limit)
 
 (k_level = 0.05 1/s, limit 0.01 rad: holding that lean costs at most m g h 0.01 = 0.21 N m of
-roll torque; the integral is clamped at limit / k_level). Measured on HuskyNarrowPathPush-v1,
-mean episode RMS trunk roll and success, seeds 0-19 | seeds 20-99:
+roll torque; the integral is clamped at limit / k_level). Measured on HuskyNarrowPathPush-v1
+with the OSQP solver, mean episode RMS trunk roll and success, seeds 0-19 | seeds 20-99:
 
     k_level 0 (off)            0.534 deg 95 % | 0.540 deg 86 %
     k_level 0.05 (default)     0.519 deg 95 % | 0.523 deg 85 %
@@ -96,8 +108,9 @@ mean episode RMS trunk roll and success, seeds 0-19 | seeds 20-99:
     k_level 0.2                0.481 deg 95 % | 0.492 deg 74 %
 
 A faster loop levels the trunk better but holds the lean it learnt during a push for longer
-after it, and the robot drifts off the beam more often. ``thrust(z, roll)`` runs it; without
-the trunk roll (``roll=None``) the reference stays where it is.
+after it, and the robot drifts off the beam more often. ``thrust(z, roll)`` runs it, robot by
+robot; without the trunk roll (``roll=None``, or a non-finite entry) the reference stays where
+it is.
 """
 
 from __future__ import annotations
@@ -110,6 +123,7 @@ import numpy as np
 
 from husky_gym.control.linearize import discretize_euler, discretize_zoh, linearize_attitude
 from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams
+from husky_gym.control.protocol import BalanceInput
 from husky_gym.dynamics.hrom import HROM, HROMOptions, pack, rotation_from_euler, unpack
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, is_finite_number
 
@@ -136,9 +150,11 @@ def default_params() -> MPCParams:
     survived 50 % of the episodes (RMS roll 0.70 deg), 2e-2 55 % (0.54 deg), 0.1 90 % (0.61),
     0.2 95 % (0.64), 0.5 90 % (0.67), 1.0 95 % (0.69). With the lean rate, R_Fz 0.1 and 0.5
     gave 95 % at 0.527 and 0.549 deg against 0.534 at 0.2 (no levelling); q_phi_dot 5 and 50
-    gave 0.534 and 0.549 against 0.534 at 20; a horizon of 20 steps 0.526 deg. No OSQP
-    time limit, so results do not depend on the machine's load; the iteration limit bounds a
-    solve instead. The wrench bounds matter only for ``inputs="wrench"``.
+    gave 0.534 and 0.549 against 0.534 at 20; a horizon of 20 steps 0.526 deg. These sweeps
+    ran with the OSQP solver (eps 1e-3); the DAQP default gives the same 95 % and 0.519 deg on
+    seeds 0-19 at the defaults (OSQP: 0.519 deg). No time limit, so results do not depend on
+    the machine's load; the iteration limit bounds a solve instead. The wrench bounds matter
+    only for ``inputs="wrench"``; ``eps_abs``, ``eps_rel`` only for ``solver="osqp"``.
     """
     return MPCParams(horizon=10, dt_s=0.01, q=(2000.0, 50.0, 20.0, 1.0), r=(0.2, 0.1, 1.0),
                      u_min=(0.0, -6.0, -4.8), u_max=(80.0, 6.0, 4.8), time_limit_s=None,
@@ -182,46 +198,65 @@ def _embed(m: np.ndarray, size: int) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class UpdateTiming:
-    """Wall time of one control update, split as the benchmark reports it (s)."""
+    """Wall time of one control update of the whole batch, split as the benchmark reports it
+    (s)."""
 
     linearize_s: float  # linearisation + discretisation (0 without ``relinearize``)
-    qp_s: float  # the whole ``LinearMPC.solve`` call (OSQP and its bookkeeping)
+    qp_s: float  # the ``LinearMPC`` solve calls (the solver and its bookkeeping)
     total_s: float  # the whole update
 
 
+def _per_robot(parameter: str, value: object, n: int, shape: tuple[int, ...] = ()
+               ) -> np.ndarray:
+    """value as (n, *shape) floats: given per robot, or one for every robot."""
+    a = np.asarray(value, dtype=float)
+    if a.shape == (n,) + shape:
+        return a
+    if a.shape == shape:
+        return np.broadcast_to(a, (n,) + shape)
+    raise ValueError(f"{parameter} must have shape {(n,) + shape} (or {shape} for every "
+                     f"robot), got shape {a.shape}")
+
+
 class ThrustMPC:
-    """Linear MPC of the attitude on the four EDF forces; see the module doc for the model.
+    """Linear MPC of the attitude on the four EDF forces for N robots; see the module doc.
 
     Args:
         robot: the parameter source (mass, inertia, leg and thruster geometry).
         bias_thrust_n: the thrust per EDF the input cost is measured from, N; the
             equilibrium the model is built around.
         thrust_lag_s: the EDFs' first-order time constant, s; 0 = no lag.
-        params: horizon, dt, Q (4 attitude states), R (3 wrench inputs), terminal weight and
-            solver limits; ``default_params()`` when None. Q and the terminal weight are padded
-            with zeros for the thrust-lag states; R is mapped onto the EDF forces for
+        params: horizon, dt, Q (4 attitude states), R (3 wrench inputs), terminal weight,
+            solver and its limits; ``default_params()`` when None. Q and the terminal weight are
+            padded with zeros for the thrust-lag states; R is mapped onto the EDF forces for
             ``inputs="edf"``.
         inputs: ``"edf"`` (exact reachable set) or ``"wrench"`` (inscribed box).
         pendulum: add the gravity toppling about the support line to the roll row (True) or
             keep the plain free-flight attitude model (False).
         model_lag: include the EDFs' first-order lag as states.
         discretization: ``"zoh"`` (exact) or ``"euler"`` (the thesis' explicit Euler).
-        relinearize: linearise about the measured state at every update (the thesis' scheme)
-            instead of once at construction.
+        relinearize: linearise about each robot's measured state at every update (the thesis'
+            scheme; one QP per robot with its own model) instead of once at construction (one
+            model and Hessian shared by the batch).
         level_gain_per_s: k_level of the trunk-levelling loop (module doc), 1/s, >= 0; 0 keeps
             the phi reference at 0.
         level_limit_rad: the largest |phi reference| the levelling loop may set, rad, >= 0.
         control_period_s: time between two ``thrust`` calls, s, for the levelling integral;
             None = the model's step ``params.dt_s``.
+        n: robots, int >= 1. Robot k of a batch gets, to the bit, what a batch of one fed
+            robot k's measurements gets.
 
-    Attributes:
-        diagnostics: ``MPCDiagnostics`` of the last solve (None before the first).
-        timing: ``UpdateTiming`` of the last update (None before the first).
-        fallbacks: solves since construction that returned the fallback (bias) input;
-            ``episode_fallbacks`` counts them since the last ``reset``.
-        last_wrench: (Fz, Mx, My) about the CoM of the last first input, N and N m.
-        a, b, c: the discrete model of the last update (of construction before the first).
-        phi_reference: the levelling loop's phi reference of the last update, rad.
+    Attributes (per robot, leading axis N):
+        phi_reference: (N,) the levelling loop's phi reference of the last update, rad.
+        last_input: (N, nu) the first planned input of the last update (EDF forces, N, or the
+            CoM wrench); last_wrench: (N, 3) its (Fz, Mx, My) about the CoM, N and N m.
+        fallbacks: (N,) int, solves since construction that returned the fallback (bias)
+            input; ``episode_fallbacks`` counts them since the robot's last ``reset``.
+        diagnostics: ``MPCDiagnostics`` of the last solve, (N, ...) fields (None before the
+            first and after a reset of every robot).
+        timing: ``UpdateTiming`` of the last update (None likewise).
+        a, b, c: the discrete model: the construction's, shared (nx, nx), (nx, nu), (nx,); with
+            ``relinearize`` each robot's of its last update, (N, nx, nx), (N, nx, nu), (N, nx).
     """
 
     def __init__(self, robot: RobotParams, bias_thrust_n: float, thrust_lag_s: float,
@@ -229,12 +264,15 @@ class ThrustMPC:
                  pendulum: bool = True, model_lag: bool = True, discretization: str = "zoh",
                  relinearize: bool = False, level_gain_per_s: float = LEVEL_GAIN_PER_S,
                  level_limit_rad: float = LEVEL_LIMIT_RAD,
-                 control_period_s: float | None = None) -> None:
+                 control_period_s: float | None = None, n: int = 1) -> None:
         if inputs not in INPUT_SPACES:
             raise ValueError(f"inputs must be one of {INPUT_SPACES}, got {inputs!r}")
         if discretization not in DISCRETIZATIONS:
             raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, "
                              f"got {discretization!r}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an int >= 1 (robots), got {n!r}")
+        self.n = int(n)
         params = default_params() if params is None else params
         if params.nx != N_ATTITUDE or params.nu != 3:
             raise ValueError(f"params must weigh the 4 attitude states (phi, pitch, phi_dot, w_y) "
@@ -256,7 +294,6 @@ class ThrustMPC:
         self.control_period = float(period)
         self.level_gain = float(level_gain_per_s)
         self.level_limit = float(level_limit_rad)
-        self._roll_integral = 0.0
         self.inputs, self.pendulum = inputs, bool(pendulum)
         self.discretization = discretization
         self.relinearize = bool(relinearize)
@@ -291,8 +328,7 @@ class ThrustMPC:
         a_c, b_c, c_att = self._attitude_rows(lin, phi=0.0)
         self.continuous_a, self.continuous_b = a_c, b_c
         ad, bd, cd = self._discrete(a_c, b_c, c_att)
-        self.a, self.b, self.c = ad, bd, cd
-        self.last_input = u_ref.copy()
+        self._model0 = (ad, bd, cd)
 
         # -- the QP ------------------------------------------------------------------------
         nx = self.nx
@@ -311,13 +347,26 @@ class ThrustMPC:
             terminal = riccati(ad, bd, q, r)
         self.params = dataclasses.replace(params, q=q, r=r, terminal=terminal,
                                           u_min=tuple(u_min), u_max=tuple(u_max))
-        self.mpc = LinearMPC(self.params, ad, bd, cd, fallback_input=u_ref)
-        self._x_ref = np.concatenate([np.zeros(N_ATTITUDE), u_ref if self.model_lag else []])
+        # One QP for the batch (the fixed model), or one per robot (its own model each).
+        if self.relinearize:
+            self._robot_mpcs = [LinearMPC(self.params, ad, bd, cd, fallback_input=u_ref)
+                                for _ in range(self.n)]
+            self.a = np.broadcast_to(ad, (self.n,) + ad.shape).copy()
+            self.b = np.broadcast_to(bd, (self.n,) + bd.shape).copy()
+            self.c = np.broadcast_to(cd, (self.n,) + cd.shape).copy()
+        else:
+            self.mpc = LinearMPC(self.params, ad, bd, cd, fallback_input=u_ref, n=self.n)
+            self.a, self.b, self.c = ad, bd, cd
+
+        # -- per-robot memory --------------------------------------------------------------
+        x_ref = np.concatenate([np.zeros(N_ATTITUDE), u_ref if self.model_lag else []])
+        self._x_ref: np.ndarray = np.tile(x_ref, (self.n, 1))  # (N, nx), column 0: phi_ref
+        self._roll_integral: np.ndarray = np.zeros(self.n)  # (N,) rad s
+        self.last_input: np.ndarray = np.tile(u_ref, (self.n, 1))  # (N, nu)
+        self.fallbacks: np.ndarray = np.zeros(self.n, dtype=np.int64)
+        self.episode_fallbacks: np.ndarray = np.zeros(self.n, dtype=np.int64)
         self.diagnostics: MPCDiagnostics | None = None
         self.timing: UpdateTiming | None = None
-        self.fallbacks = 0
-        self.episode_fallbacks = 0
-        self.last_wrench = self.bias_wrench_com.copy()
 
     # -- the model -------------------------------------------------------------------------------
 
@@ -360,8 +409,10 @@ class ThrustMPC:
         disc = discretize_zoh if self.discretization == "zoh" else discretize_euler
         return disc(a_full, b_full, c_full, float(self.user_params.dt_s))
 
-    def _relinearized(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The discrete model about the measured attitude z and the thrust produced now.
+    def _relinearized(self, z: np.ndarray, robot: int = 0
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The discrete model about one robot's measured attitude z (nx,) and the thrust it
+        produces now (its last input without the lag states).
 
         The lean rate stands in for the trunk's roll rate in the HROM's operating point.
         """
@@ -369,7 +420,7 @@ class ThrustMPC:
         s = unpack(self._x_level)
         x_op = pack(s.p, rotation_from_euler(np.array([phi, pitch, 0.0])), s.v,
                     np.array([w_x, w_y, 0.0]))
-        u_op = z[N_ATTITUDE:] if self.model_lag else self.last_input
+        u_op = z[N_ATTITUDE:] if self.model_lag else self.last_input[robot]
         lin = linearize_attitude(self.hrom, x_op, u_op, self._feet, inputs=self.inputs)
         return self._discrete(*self._attitude_rows(lin, phi))
 
@@ -401,64 +452,124 @@ class ThrustMPC:
 
     # -- control updates --------------------------------------------------------------------------
 
-    def reset(self) -> None:
-        self.mpc.reset()
-        self.diagnostics = None
-        self.timing = None
-        self.episode_fallbacks = 0
-        self.last_wrench = self.bias_wrench_com.copy()
-        self.last_input = self._u_ref.copy()
-        self._roll_integral = 0.0
-        self._x_ref[0] = 0.0
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the memory (levelling integral, warm start, last input, episode fallback count)
+        of the robots where the (N,) bool ``mask`` is True (all when None); the others keep
+        theirs, bit for bit."""
+        if mask is None:
+            m: np.ndarray | slice = slice(None)
+            everyone = True
+        else:
+            m = np.asarray(mask)
+            if m.shape != (self.n,) or m.dtype != bool:
+                raise ValueError(f"mask must be a bool array of shape ({self.n},), got "
+                                 f"{m.dtype} of shape {m.shape}")
+            everyone = bool(m.all())
+        if self.relinearize:
+            for k in np.arange(self.n)[m]:
+                self._robot_mpcs[k].reset()
+        else:
+            self.mpc.reset(None if mask is None else m)
+        self._roll_integral[m] = 0.0
+        self._x_ref[m, 0] = 0.0
+        self.last_input[m] = self._u_ref
+        self.episode_fallbacks[m] = 0
+        if everyone:
+            self.diagnostics = None
+            self.timing = None
 
     @property
-    def phi_reference(self) -> float:
-        return float(self._x_ref[0])
+    def phi_reference(self) -> np.ndarray:
+        """(N,) the levelling loop's phi reference, rad."""
+        return self._x_ref[:, 0].copy()
 
-    def state(self, roll_error: float, pitch: float, roll_error_rate: float, pitch_rate: float,
-              produced_thrust_n: np.ndarray) -> np.ndarray:
-        """The MPC state (module doc) from the measured attitude, rad and rad/s, and the four
-        EDF forces produced now, N (used only with the lag states)."""
-        z = np.array([roll_error, pitch, roll_error_rate, pitch_rate], dtype=float)
+    @property
+    def last_wrench(self) -> np.ndarray:
+        """(N, 3) (Fz, Mx, My) about the CoM of the last first input, N and N m."""
+        if self.inputs == "edf":
+            return self.allocation.wrench(self.last_input)
+        return self.last_input.copy()
+
+    def state(self, roll_error: np.ndarray, pitch: np.ndarray, roll_error_rate: np.ndarray,
+              pitch_rate: np.ndarray, produced_thrust_n: np.ndarray) -> np.ndarray:
+        """(N, nx) MPC states (module doc) from the measured attitude, (N,) rad and rad/s, and
+        the four EDF forces produced now, (N, 4) N (used only with the lag states).
+
+        A value the same for every robot may be given once (a scalar, or (4,) forces).
+        Non-finite entries become 0.
+        """
+        n = self.n
+        z = np.empty((n, self.nx))
+        for j, (name, value) in enumerate((("roll_error", roll_error), ("pitch", pitch),
+                                            ("roll_error_rate", roll_error_rate),
+                                            ("pitch_rate", pitch_rate))):
+            z[:, j] = _per_robot(name, value, n)
         if self.model_lag:
-            produced = np.asarray(produced_thrust_n, dtype=float)
-            extra = produced if self.inputs == "edf" else self.b_com @ produced
-            z = np.concatenate([z, extra])
-        if not np.all(np.isfinite(z)):
-            z = np.nan_to_num(z, nan=0.0, posinf=0.0, neginf=0.0)
+            produced = _per_robot("produced_thrust_n", produced_thrust_n, n, (4,))
+            z[:, N_ATTITUDE:] = produced if self.inputs == "edf" \
+                else self.allocation.wrench(produced)
+        bad = ~np.isfinite(z)
+        if bad.any():
+            z[bad] = 0.0
         return z
 
-    def thrust(self, z: np.ndarray, roll: float | None = None) -> np.ndarray:
-        """One control update from the MPC state z: the four EDF force commands, N.
+    def thrust(self, z: np.ndarray, roll: np.ndarray | float | None = None) -> np.ndarray:
+        """One control update from the MPC states z (N, nx): the (N, 4) EDF force commands, N,
+        inside [0, max thrust].
 
-        ``roll`` is the trunk roll measured now, rad, for the levelling loop (module doc).
+        ``roll`` is the trunk roll measured now, (N,) rad (or one value for every robot), for
+        the levelling loop (module doc); robots whose roll is not finite, or every robot when
+        it is None, keep their phi reference.
         """
         start = time.perf_counter()
-        if roll is not None and self.level_gain > 0 and math.isfinite(roll):
+        n, nx = self.n, self.nx
+        z = np.asarray(z, dtype=float)
+        if z.shape != (n, nx):
+            raise ValueError(f"z must have shape ({n}, {nx}), got shape {z.shape}")
+        if not np.isfinite(z).all():
+            raise ValueError(f"z must be finite; rows "
+                             f"{np.flatnonzero(~np.isfinite(z).all(axis=1)).tolist()} are not")
+        if roll is not None and self.level_gain > 0:
+            r = _per_robot("roll", roll, n)
+            ok = np.isfinite(r)
             bound = self.level_limit / self.level_gain
-            self._roll_integral = min(max(self._roll_integral + self.control_period * float(roll),
-                                          -bound), bound)
-            self._x_ref[0] = -self.level_gain * self._roll_integral
+            integral = np.minimum(np.maximum(self._roll_integral + self.control_period * r,
+                                             -bound), bound)
+            np.copyto(self._roll_integral, integral, where=ok)
+            np.copyto(self._x_ref[:, 0], -self.level_gain * integral, where=ok)
         linearize_s = 0.0
         if self.relinearize:
-            self.a, self.b, self.c = self._relinearized(z)
-            self.mpc.update_model(self.a, self.b, self.c)
-            linearize_s = time.perf_counter() - start
-        u, diag = self.mpc.solve(z, self._x_ref, self._u_ref)
-        self.diagnostics = diag
-        if diag.fallback_used:
-            self.fallbacks += 1
-            self.episode_fallbacks += 1
-        self.last_input = u
-        if self.inputs == "edf":
-            forces = u
-            self.last_wrench = self.b_com @ u
+            parts = []
+            qp_s = 0.0
+            for k, mpc in enumerate(self._robot_mpcs):
+                t0 = time.perf_counter()
+                a, b, c = self._relinearized(z[k], k)
+                mpc.update_model(a, b, c)
+                self.a[k], self.b[k], self.c[k] = a, b, c
+                t1 = time.perf_counter()
+                parts.append(mpc._solve(z[k:k + 1], self._x_ref[k:k + 1], self._u_ref)[1])
+                linearize_s += t1 - t0
+                qp_s += time.perf_counter() - t1
+            diag = MPCDiagnostics.stack(parts, qp_s)
+            u = diag.inputs[:, 0].copy()
         else:
-            forces = self.allocation.allocate(u)
-            self.last_wrench = u
-        self.timing = UpdateTiming(linearize_s, diag.wall_time_s,
-                                   time.perf_counter() - start)
-        return np.clip(forces, 0.0, self.max_thrust)
+            u, diag = self.mpc._solve(z, self._x_ref, self._u_ref)
+            qp_s = diag.wall_time_s
+        self.diagnostics = diag
+        self.fallbacks += diag.fallback_used
+        self.episode_fallbacks += diag.fallback_used
+        self.last_input = u
+        forces = u if self.inputs == "edf" else self.allocation.allocate(u)
+        self.timing = UpdateTiming(linearize_s, qp_s, time.perf_counter() - start)
+        return np.minimum(np.maximum(forces, 0.0), self.max_thrust)
+
+    def __call__(self, measured: BalanceInput) -> np.ndarray:
+        """The ``ThrustController`` call: ``state`` from the measurement's lean (roll error),
+        pitch, lean rate, gyro y and produced thrust, then ``thrust`` with its trunk roll;
+        (N, 4) EDF commands, N."""
+        z = self.state(measured.roll_error, measured.pitch, measured.roll_error_rate,
+                       measured.pitch_rate, measured.thrust)
+        return self.thrust(z, measured.roll)
 
     def pendulum_pole(self) -> float:
         """Unstable pole of the roll model, sqrt(m g h / I_s), 1/s (0 without the pendulum)."""

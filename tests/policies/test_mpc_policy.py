@@ -141,9 +141,10 @@ def test_relinearizing_mpc_balances_and_reports_its_timing(discretization: str) 
     assert c.timing.linearize_s > 0 and c.timing.qp_s > 0
     assert c.timing.total_s >= c.timing.linearize_s + c.timing.qp_s
     # The model moved with the state, and stays close to the fixed one near level.
-    assert not np.array_equal(c.a, fixed.a)
+    assert c.a.shape == (1, 8, 8) and fixed.a.shape == (8, 8)  # per robot / shared
+    assert not np.array_equal(c.a[0], fixed.a)
     tol = 0.05 if discretization == "zoh" else 0.2
-    np.testing.assert_allclose(c.a, fixed.a, atol=tol)
+    np.testing.assert_allclose(c.a[0], fixed.a, atol=tol)
 
 
 def test_relinearized_model_is_exact_at_level_and_bias() -> None:
@@ -153,7 +154,7 @@ def test_relinearized_model_is_exact_at_level_and_bias() -> None:
     fixed = MPCPolicy(env).controller
     c.reset()
     z = c.state(0.0, 0.0, 0.0, 0.0, c.bias_forces)
-    a, b, cc = c._relinearized(z)
+    a, b, cc = c._relinearized(z[0])
     np.testing.assert_allclose(a, fixed.a, atol=1e-6)
     np.testing.assert_allclose(b, fixed.b, atol=1e-6)
     np.testing.assert_allclose(cc, fixed.c, atol=1e-6)
