@@ -5,6 +5,10 @@ pendulum's lean in the world y-z plane. The PID output is a left/right thrust di
 of a bias thrust, distributed over the four EDFs (order FR, FL, BR, BL) and kept inside the
 one-directional limits [0, max]. Sign: a positive roll error (robot leaning towards its right,
 -y) raises the thrust on the right side.
+
+Everything is batched over a leading axis of N robots and elementwise per robot, so robot k of a
+batch gets, to the bit, what it gets alone. The lean uses ``math.atan2`` robot by robot: numpy's
+SIMD arctan2 rounds differently from it (and from machine to machine).
 """
 
 from __future__ import annotations
@@ -14,35 +18,137 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from husky_gym.control.protocol import BalanceInput
+
 # +1 for EDFs on the right side (-y): order FR, FL, BR, BL.
 _RIGHT_SIDE = np.array([1.0, -1.0, 1.0, -1.0])
+N_FEET = 4
 
 
-def inverted_pendulum_roll(com_world: np.ndarray, support_world: np.ndarray) -> float:
+def _points(parameter: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """``value`` as a finite float array of shape (3,) or (N, 3) (or exactly ``shape``)."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{parameter} must be numbers of shape (3,) or (N, 3)") from exc
+    if shape is not None and a.shape != shape:
+        raise ValueError(f"{parameter} must have shape {shape}, got shape {a.shape}")
+    if a.ndim not in (1, 2) or a.shape[-1] != 3:
+        raise ValueError(f"{parameter} must have shape (3,) or (N, 3), got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{parameter} must be finite")
+    return a
+
+
+def _finite(parameter: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{parameter} must be numbers of shape {shape}") from exc
+    if a.shape != shape:
+        raise ValueError(f"{parameter} must have shape {shape}, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{parameter} must be finite")
+    return a
+
+
+def _lean(dy: np.ndarray, dz: np.ndarray) -> np.ndarray:
+    return np.fromiter(map(math.atan2, (-dy).tolist(), dz.tolist()), float, count=dy.size)
+
+
+def _lean_rate(dy: np.ndarray, dz: np.ndarray, vy: np.ndarray, vz: np.ndarray) -> np.ndarray:
+    norm2 = dy * dy + dz * dz
+    moving = norm2 > 0.0
+    return np.where(moving, (dy * vz - vy * dz) / np.where(moving, norm2, 1.0), 0.0)
+
+
+def inverted_pendulum_roll(com_world: object, support_world: object) -> float | np.ndarray:
     """Lean of the support->CoM line from vertical in the world y-z plane, rad.
 
-    Positive when the CoM lies on the -y side of the support point, the same sign as a
-    positive trunk roll (left side up).
+    Args:
+        com_world: (N, 3) CoM position, world frame, m; (3,) for one robot.
+        support_world: (N, 3) support point, world frame, m, the shape of ``com_world``.
+
+    Returns (N,), or a float for (3,) inputs. Positive when the CoM lies on the -y side of the
+    support point, the same sign as a positive trunk roll (left side up).
     """
-    dy = float(com_world[1] - support_world[1])
-    dz = float(com_world[2] - support_world[2])
-    return math.atan2(-dy, dz)
+    com = _points("com_world", com_world)
+    support = _points("support_world", support_world, com.shape)
+    d = com - support
+    lean = _lean(d[..., 1].reshape(-1), d[..., 2].reshape(-1))
+    return float(lean[0]) if com.ndim == 1 else lean
 
 
-def inverted_pendulum_roll_rate(com_world: np.ndarray, com_velocity: np.ndarray,
-                                support_world: np.ndarray, support_velocity: np.ndarray) -> float:
+def inverted_pendulum_roll_rate(com_world: object, com_velocity: object, support_world: object,
+                                support_velocity: object) -> float | np.ndarray:
     """Time derivative of ``inverted_pendulum_roll``, rad/s (0 when CoM and support coincide).
 
-    With d = CoM - support in the y-z plane and its rate d': (-d'_y d_z + d_y d'_z) / |d|^2.
-    This is the rate of the lean, which on compliant legs is not the trunk's roll rate: a push
-    moves the CoM sideways over the feet while the trunk rotates much less.
+    Args:
+        com_world, support_world: (N, 3) positions, world frame, m; (3,) for one robot.
+        com_velocity, support_velocity: (N, 3) their velocities, world frame, m/s.
+
+    Returns (N,), or a float for (3,) inputs. With d = CoM - support in the y-z plane and its
+    rate d': (-d'_y d_z + d_y d'_z) / |d|^2. This is the rate of the lean, which on compliant
+    legs is not the trunk's roll rate: a push moves the CoM sideways over the feet while the
+    trunk rotates much less.
     """
-    dy = float(com_world[1] - support_world[1])
-    dz = float(com_world[2] - support_world[2])
-    vy = float(com_velocity[1] - support_velocity[1])
-    vz = float(com_velocity[2] - support_velocity[2])
-    norm2 = dy * dy + dz * dz
-    return (dy * vz - vy * dz) / norm2 if norm2 > 0.0 else 0.0
+    com = _points("com_world", com_world)
+    shape = com.shape
+    d = com - _points("support_world", support_world, shape)
+    v = _points("com_velocity", com_velocity, shape) \
+        - _points("support_velocity", support_velocity, shape)
+    rate = _lean_rate(d[..., 1], d[..., 2], v[..., 1], v[..., 2])
+    return float(rate) if com.ndim == 1 else rate
+
+
+def _stance_mean(x: np.ndarray, stance: np.ndarray, count: np.ndarray,
+                 start: float) -> np.ndarray:
+    """(N, 3) mean of the rows of x (N, 4, 3) where stance (N, 4) is True; count (N, 1) of them.
+
+    The selected rows are added to ``start`` in leg order, then divided by the count; the
+    others enter as -0.0, which leaves any sum unchanged. ``start`` -0.0 sums from the first
+    selected row (a float loop), +0.0 as numpy's sum does: they differ only in the sign of an
+    all-zero sum.
+    """
+    a = np.where(stance[:, :, None], x, -0.0)
+    return (start + a[:, 0] + a[:, 1] + a[:, 2] + a[:, 3]) / count
+
+
+def support_lean(com_world: object, com_velocity: object, feet_world: object,
+                 feet_velocity: object, stance: object) -> tuple[np.ndarray, np.ndarray]:
+    """Inverted-pendulum roll about the scheduled support feet and its rate, per robot.
+
+    Args:
+        com_world: (N, 3) CoM position, world frame, m.
+        com_velocity: (N, 3) CoM velocity, world frame, m/s.
+        feet_world: (N, 4, 3) foot positions, world frame, m, order FR, FL, BR, BL.
+        feet_velocity: (N, 4, 3) foot velocities, world frame, m/s.
+        stance: (N, 4) bool, the feet the gait schedules in stance; a robot with none in
+            stance (a flight phase) pivots on all four.
+
+    Returns (roll_error (N,) rad, roll_error_rate (N,) rad/s): the lean of the line from the
+    mean of the support feet to the CoM (``inverted_pendulum_roll``), and its rate from the CoM
+    velocity relative to the support feet's mean velocity (``inverted_pendulum_roll_rate``).
+    """
+    com = _points("com_world", com_world)
+    if com.ndim != 2:
+        raise ValueError(f"com_world must have shape (N, 3), got shape {com.shape}")
+    n = com.shape[0]
+    com_v = _points("com_velocity", com_velocity, (n, 3))
+    feet = _finite("feet_world", feet_world, (n, N_FEET, 3))
+    feet_v = _finite("feet_velocity", feet_velocity, (n, N_FEET, 3))
+    on = np.asarray(stance)
+    if on.shape != (n, N_FEET) or on.dtype != bool:
+        raise ValueError(f"stance must be booleans of shape {(n, N_FEET)}, "
+                         f"got {on.dtype} of shape {on.shape}")
+    on = on | ~on.any(axis=1, keepdims=True)
+    count = on.sum(axis=1, keepdims=True, dtype=float)
+    # The support point summed as a float loop would, its velocity as ndarray.mean(axis=0)
+    # does: the rounding of the single-robot lean, signed zeros included.
+    d = com - _stance_mean(feet, on, count, -0.0)
+    v = com_v - _stance_mean(feet_v, on, count, 0.0)
+    dy, dz = d[:, 1], d[:, 2]
+    return _lean(dy, dz), _lean_rate(dy, dz, v[:, 1], v[:, 2])
 
 
 @dataclass(frozen=True)
@@ -52,7 +158,7 @@ class RollPIDGains:
     kp_n_per_rad: float = 500.0
     ki_n_per_rad_s: float = 200.0
     kd_ns_per_rad: float = 70.0
-    bias_thrust_n: float = 5.0  # per EDF; what the controller sends at zero roll error
+    bias_thrust_n: float = 5.0  # per EDF, unless RollPID is given its own bias
     integral_limit_rad_s: float = 0.2  # anti-windup clamp on the error integral
 
     def __post_init__(self) -> None:
@@ -64,50 +170,119 @@ class RollPIDGains:
 
 
 class RollPID:
-    """Discrete roll PID at a fixed control period, producing four EDF thrust commands."""
+    """Discrete roll PID of N robots at a fixed control period; a ``ThrustController``.
 
-    def __init__(self, gains: RollPIDGains, max_thrust_n: float, dt: float) -> None:
+    Args:
+        gains: the PID gains, the same for every robot.
+        max_thrust_n: upper limit of each EDF, N.
+        dt: control period, s.
+        n: number of robots.
+        bias_thrust_n: per-EDF thrust at zero roll error, N, in [0, max_thrust_n]; None takes
+            ``gains.bias_thrust_n``.
+
+    State (robot k in row k): ``integral`` (N,) the clamped error integral, rad s;
+    ``previous_error`` (N,) the last roll error, rad, and ``has_previous`` (N,) whether there
+    is one (the difference quotient of the first tick after a reset is 0).
+    """
+
+    def __init__(self, gains: RollPIDGains, max_thrust_n: float, dt: float, n: int = 1,
+                 bias_thrust_n: float | None = None) -> None:
         if not (math.isfinite(max_thrust_n) and max_thrust_n >= 0):
             raise ValueError(f"max_thrust_n must be a finite number >= 0, got {max_thrust_n!r}")
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 (s), got {dt!r}")
-        if gains.bias_thrust_n > max_thrust_n:
-            raise ValueError(f"bias_thrust_n must be <= max_thrust_n ({max_thrust_n} N), "
-                             f"got {gains.bias_thrust_n}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        bias = gains.bias_thrust_n if bias_thrust_n is None else bias_thrust_n
+        if not (isinstance(bias, (int, float)) and math.isfinite(bias)
+                and 0 <= bias <= max_thrust_n):
+            raise ValueError(f"bias_thrust_n must be a number in [0, max_thrust_n] "
+                             f"([0, {max_thrust_n}] N), got {bias!r}")
         self.gains = gains
         self.max_thrust_n = float(max_thrust_n)
         self.dt = float(dt)
-        self.reset()
+        self.n = int(n)
+        self.bias_thrust_n = float(bias)
+        self.integral = np.zeros(self.n)
+        self.previous_error = np.zeros(self.n)
+        self.has_previous = np.zeros(self.n, dtype=bool)
 
-    def reset(self) -> None:
-        self._integral = 0.0
-        self._previous_error: float | None = None
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the memory of the robots where the (N,) bool ``mask`` is True (all if None)."""
+        if mask is None:
+            self.integral[:] = 0.0
+            self.previous_error[:] = 0.0
+            self.has_previous[:] = False
+            return
+        m = np.asarray(mask)
+        if m.shape != (self.n,) or m.dtype != bool:
+            raise ValueError(f"mask must be booleans of shape ({self.n},), "
+                             f"got {m.dtype} of shape {m.shape}")
+        self.integral[m] = 0.0
+        self.previous_error[m] = 0.0
+        self.has_previous[m] = False
 
-    def differential(self, roll_error: float, roll_rate: float | None = None) -> float:
-        """Right-minus-left total thrust u (N) for this tick; advances the integral."""
+    def _per_robot(self, parameter: str, value: object) -> np.ndarray:
+        """(N,) finite floats from an (N,) array or one number for every robot."""
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{parameter} must be numbers of shape ({self.n},)") from exc
+        if a.shape != (self.n,):
+            if a.ndim:
+                raise ValueError(f"{parameter} must have shape ({self.n},) or be a number, "
+                                 f"got shape {a.shape}")
+            a = np.full(self.n, a)
+        if not np.isfinite(a).all():
+            raise ValueError(f"{parameter} must be finite; robots "
+                             f"{np.flatnonzero(~np.isfinite(a)).tolist()} are not")
+        return a
+
+    def differential(self, roll_error: object, roll_rate: object = None) -> np.ndarray:
+        """Right-minus-left total thrust u (N,), N, for this tick; advances the integral.
+
+        Args:
+            roll_error: (N,) roll error, rad (one number: the same for every robot).
+            roll_rate: (N,) its rate, rad/s; None: the difference quotient of the errors.
+        """
         g = self.gains
+        error = self._per_robot("roll_error", roll_error)
         if roll_rate is None:
-            prev = roll_error if self._previous_error is None else self._previous_error
-            roll_rate = (roll_error - prev) / self.dt
-        self._previous_error = roll_error
-        self._integral = float(np.clip(self._integral + roll_error * self.dt,
-                                       -g.integral_limit_rad_s, g.integral_limit_rad_s))
-        return g.kp_n_per_rad * roll_error + g.ki_n_per_rad_s * self._integral \
-            + g.kd_ns_per_rad * roll_rate
+            previous = np.where(self.has_previous, self.previous_error, error)
+            rate = (error - previous) / self.dt
+        else:
+            rate = self._per_robot("roll_rate", roll_rate)
+        self.previous_error[:] = error
+        self.has_previous[:] = True
+        np.clip(self.integral + error * self.dt, -g.integral_limit_rad_s,
+                g.integral_limit_rad_s, out=self.integral)
+        return g.kp_n_per_rad * error + g.ki_n_per_rad_s * self.integral \
+            + g.kd_ns_per_rad * rate
 
-    def __call__(self, roll_error: float, roll_rate: float | None = None) -> np.ndarray:
-        """Four thrust commands (N, FR FL BR BL) inside [0, max_thrust_n]."""
-        return self.distribute(self.differential(roll_error, roll_rate))
-
-    def distribute(self, u: float) -> np.ndarray:
-        """Split u over the sides on top of the bias; the difference wins over the bias.
+    def distribute(self, u: object) -> np.ndarray:
+        """(N, 4) thrust: u (N,) split over the sides on top of the bias; the difference wins.
 
         Each side has two EDFs, so each carries a quarter of u. When one side would go below
         zero or above the limit, both sides shift together so the difference is kept as far as
         the limits allow.
         """
-        bias, top = self.gains.bias_thrust_n, self.max_thrust_n
-        half_span = min(abs(u) / 4.0, top / 2.0)
-        delta = math.copysign(half_span, u)
-        level = float(np.clip(bias, half_span, top - half_span))
-        return np.clip(level + delta * _RIGHT_SIDE, 0.0, top)
+        return self._split(self._per_robot("u", u))
+
+    def _split(self, u: np.ndarray) -> np.ndarray:
+        top = self.max_thrust_n
+        half_span = np.minimum(np.abs(u) / 4.0, top / 2.0)
+        delta = np.copysign(half_span, u)
+        level = np.clip(self.bias_thrust_n, half_span, top - half_span)
+        return np.clip(level[:, None] + delta[:, None] * _RIGHT_SIDE, 0.0, top)
+
+    def command(self, roll_error: object, roll_rate: object = None) -> np.ndarray:
+        """(N, 4) EDF thrust (N, FR FL BR BL) in [0, max_thrust_n] for this tick.
+
+        ``distribute(differential(roll_error, roll_rate))``: for callers that hold the error
+        and the rate rather than a ``BalanceInput``.
+        """
+        return self._split(self.differential(roll_error, roll_rate))
+
+    def __call__(self, measured: BalanceInput) -> np.ndarray:
+        """(N, 4) EDF thrust from the lean (``roll_error``) and the gyro's ``roll_rate``."""
+        return self.command(measured.roll_error, measured.roll_rate)

@@ -3,7 +3,8 @@
 Frames and units: everything is in the trunk frame (x forward, y left, z up), forces in N,
 torques in N m about a reference point (the trunk origin unless told otherwise, e.g. the CoM).
 EDF order is the leg order FR, FL, BR, BL. Each EDF pushes along its own axis only, with a force
-in [0, max_thrust_n].
+in [0, max_thrust_n]. The maps and the allocation take a leading batch axis (one row per robot)
+and treat every row alike: row k of a batch gives, to the bit, what row k alone gives.
 
 The controlled wrench is ``w = (Fz, Mx, My)``: vertical force, roll torque, pitch torque. The
 remaining components of the full wrench (Fx, Fy, Mz) are whatever the layout makes them: zero for
@@ -173,14 +174,25 @@ class ThrusterAllocation:
     # -- forward map ------------------------------------------------------------------------
 
     def wrench(self, forces_n: Sequence[float] | np.ndarray) -> np.ndarray:
-        """(..., 3) controlled wrench (Fz [N], Mx, My [N m]) of (..., 4) EDF forces [N]."""
-        f = _batch("forces_n", forces_n, N_THRUSTERS)
-        return f @ self._b.T
+        """(..., 3) controlled wrench (Fz [N], Mx, My [N m]) of (..., 4) EDF forces [N].
+
+        Each set of four forces is one BLAS vector-matrix product, the same call for a (4,)
+        input as for every row of an (N, 4) one, so row k of a batch is the wrench of row k
+        alone, to the bit (one matrix product over the whole batch rounds differently).
+        """
+        return self._forward("forces_n", forces_n, self._b)
 
     def full_wrench(self, forces_n: Sequence[float] | np.ndarray) -> np.ndarray:
-        """(..., 6) full wrench (F [N]; M [N m]) of (..., 4) EDF forces [N], trunk frame."""
-        f = _batch("forces_n", forces_n, N_THRUSTERS)
-        return f @ self._full.T
+        """(..., 6) full wrench (F [N]; M [N m]) of (..., 4) EDF forces [N], trunk frame.
+
+        Batched row by row as ``wrench`` is.
+        """
+        return self._forward("forces_n", forces_n, self._full)
+
+    @staticmethod
+    def _forward(parameter: str, forces_n: object, matrix: np.ndarray) -> np.ndarray:
+        f = _batch(parameter, forces_n, N_THRUSTERS)
+        return np.matmul(f[..., None, :], matrix.T)[..., 0, :]
 
     # -- allocation -------------------------------------------------------------------------
 
@@ -189,13 +201,14 @@ class ThrusterAllocation:
         wrench: Sequence[float] | np.ndarray,
         priority: Sequence[float] | np.ndarray = DEFAULT_PRIORITY,
     ) -> np.ndarray:
-        """EDF forces (4,) [N] in [0, max_thrust_n] that best produce ``wrench``.
+        """EDF forces (N, 4) [N] in [0, max_thrust_n] that best produce each of N wrenches.
 
         Args:
-            wrench: (3,) requested (Fz [N], Mx [N m], My [N m]) about the reference point.
-            priority: (3,) weights p >= 0 of the wrench error; the result minimises
-                sum_k (p_k (B f - w)_k)^2. The default trades 1 N m of roll error like 10 N of
-                vertical force: roll is what keeps the robot on the beam.
+            wrench: (N, 3) requested (Fz [N], Mx [N m], My [N m]) about the reference point, one
+                row per robot; a (3,) request gives (4,) forces.
+            priority: (3,) weights p >= 0 of the wrench error, the same for every row; the result
+                minimises sum_k (p_k (B f - w)_k)^2. The default trades 1 N m of roll error like
+                10 N of vertical force: roll is what keeps the robot on the beam.
 
         Among the forces that minimise that error equally well (B has a null space: the twist
         pattern for the default layout) it returns the one closest to equal sharing, i.e. to
@@ -209,9 +222,30 @@ class ThrusterAllocation:
         pseudo-inverse), and the optimum is the best of the candidates that stay in the box.
         The 16 all-bound patterns are the box vertices, so a candidate always exists. Requests
         larger than 1e12 in any component are scaled down uniformly first (at that size the box
-        is below rounding next to the request, so only its direction can matter).
+        is below rounding next to the request, so only its direction can matter). The all-free
+        solution is computed for every row; only the rows it leaves outside the box go through
+        the enumeration, all of them at once.
+
+        Rows are independent: row k of the result is, to the bit, the result for row k alone.
         """
-        w = _array("wrench", wrench, (3,))
+        try:
+            w = np.asarray(wrench, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"wrench must be numbers of shape (3,) or (N, 3), got {wrench!r}") \
+                from exc
+        if w.shape != (3,) and (w.ndim != 2 or w.shape[1] != 3):
+            raise ValueError(f"wrench must have shape (3,) or (N, 3), got shape {w.shape}")
+        rows = w.reshape(-1, 3)
+        # One reduction checks finiteness and size at once (NaN fails the comparison).
+        if not np.abs(rows).max(initial=0.0) <= _HUGE:
+            if not np.isfinite(rows).all():
+                bad = np.flatnonzero(~np.isfinite(rows).all(axis=1)).tolist()
+                raise ValueError(f"wrench must be finite; rows {bad} are not")
+            # The box is below rounding next to such a request: keep only its direction.
+            big = np.abs(rows).max(axis=1)
+            huge = big > _HUGE
+            rows = np.where(huge[:, None], rows * (_HUGE / np.where(huge, big, 1.0))[:, None],
+                            rows)
         tables = None
         if isinstance(priority, tuple):
             try:
@@ -221,7 +255,10 @@ class ThrusterAllocation:
         if tables is None:
             p_key = self._priority_key(priority)
             tables = self._cache.get(p_key) or self._tables(p_key)
-        return self._solve(w, tables)
+        if len(rows) == 0:
+            return np.zeros((0, N_THRUSTERS))
+        forces = self._solve_rows(rows, tables)
+        return forces[0] if w.ndim == 1 else forces
 
     def allocate_unchecked(self, wrench: np.ndarray) -> np.ndarray:
         """``allocate(wrench)`` with the default priority, for a finite (3,) float array.
@@ -231,6 +268,59 @@ class ThrusterAllocation:
         """
         tables = self._cache.get(DEFAULT_PRIORITY) or self._tables(DEFAULT_PRIORITY)
         return self._solve(wrench, tables)
+
+    def _solve_rows(self, w: np.ndarray, tables: tuple) -> np.ndarray:
+        """Optimal forces (N, 4) for a finite (N, 3) float array, N >= 1, with entries at most
+        1e12 in size (``allocate`` scales larger ones down).
+
+        Each product is one BLAS call per row (numpy's stacked matmul), the call one row alone
+        would make, and the rest is elementwise or reduces within a row: the rounding of a row
+        does not depend on N or on the other rows.
+        """
+        (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
+         gain_free, base0_free, base1_free) = tables
+        fmax = self._fmax
+        pw = p * w
+        col = pw[:, :, None]
+        if equal_norm2 > 0.0:
+            # c is never -0.0 (numpy's dot adds to +0.0), so min/max clip it as Python's would.
+            c = np.minimum(np.maximum(np.matmul(equal_dir, col)[:, 0] / equal_norm2, 0.0), fmax)
+        else:
+            c = np.zeros(len(w))
+        lo, hi = -self._box_tol, fmax + self._box_tol
+
+        # All four free (pattern 0): where it lies in the box it is the optimum, since it is
+        # optimal, and the closest to equal sharing, over all of R^4. The common case.
+        f = base0_free + c[:, None] * base1_free + np.matmul(gain_free, col)[:, :, 0]
+        low, high = f.min(), f.max()
+        if low >= 0.0 and high <= fmax:
+            return f
+        # Clipped as np.clip does on floats: a value moves only when strictly outside.
+        forces = np.where(f < 0.0, 0.0, np.where(f > fmax, fmax, f))
+        if low >= lo and high <= hi:
+            return forces
+        rows = np.flatnonzero(((f < lo) | (f > hi)).any(axis=1))
+
+        # The rest: every pattern's free forces, affine in (c, pw), for the rows left.
+        if rows.size < len(w):
+            pw, col, c = pw[rows], col[rows], c[rows]
+        cand = (base0 + c[:, None, None] * base1
+                + np.matmul(gain, col).reshape(len(rows), -1, N_THRUSTERS))
+        # In the box iff no EDF is out: each candidate's four bools read as one uint32 is 0
+        # (a reduction along an axis of length 4 costs several times more).
+        inside = ((cand < lo) | (cand > hi)).view(np.uint32)[..., 0] == 0
+        np.clip(cand, 0.0, fmax, out=cand)
+        r = np.matmul(cand, weighted_b.T) - pw[:, None, :]
+        resid = np.where(inside, np.sqrt(np.einsum("rij,rij->ri", r, r)), np.inf)
+        # Candidates whose error differs only by rounding are the same optimum: pick the one
+        # closest to equal sharing among them.
+        scale = np.sqrt(np.matmul(pw[:, None, :], col)[:, 0, 0]) + box_scale
+        ties = resid <= (resid.min(axis=1) + _TIE_TOL * np.maximum(scale, 1.0))[:, None]
+        d = cand - c[:, None, None]
+        spread = np.einsum("rij,rij->ri", d, d)
+        best = np.argmin(np.where(ties, spread, np.inf), axis=1)
+        forces[rows] = cand[np.arange(len(rows)), best]
+        return forces
 
     def _solve(self, w: np.ndarray, tables: tuple) -> np.ndarray:
         (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,

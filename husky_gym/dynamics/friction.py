@@ -11,7 +11,9 @@ two ways, per foot:
 Forces are in N (normal force magnitude and tangential components or magnitude, in the contact
 frame); foot velocities in m/s in the world frame (z up, so "horizontal" is the x-y plane, which
 is the contact plane for flat ground and the beam's top). Arrays hold one entry per foot, leg
-order FR, FL, BR, BL.
+order FR, FL, BR, BL, after an optional leading axis of N robots: (n_feet,) for one robot,
+(N, n_feet) for a batch. Everything is elementwise per foot, so robot k of a batch gets, to the
+bit, what it gets alone.
 """
 
 from __future__ import annotations
@@ -29,28 +31,41 @@ def _finite_array(parameter: str, value: object) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{parameter} must be numbers, got {value!r}") from exc
     if not np.isfinite(a).all():
-        raise ValueError(f"{parameter} must be finite, got {a.tolist()!r}")
+        bad = np.argwhere(~np.isfinite(a))
+        raise ValueError(f"{parameter} must be finite; {len(bad)} entries are not, the first "
+                         f"at index {tuple(bad[0].tolist())}")
     return a
 
 
-def _tangential_magnitude(tangential_n: object, n_feet: int) -> np.ndarray:
-    """|F_t| per foot from magnitudes (n,) or tangential components (n, 2)."""
+def _normal(normal_n: object) -> np.ndarray:
+    normal = _finite_array("normal_n", normal_n)
+    if normal.ndim not in (1, 2):
+        raise ValueError("normal_n must have shape (n_feet,) or (N, n_feet), "
+                         f"got shape {normal.shape}")
+    return normal
+
+
+def _tangential_magnitude(tangential_n: object, shape: tuple[int, ...]) -> np.ndarray:
+    """|F_t| per foot from magnitudes (shape) or tangential components (shape + (2,))."""
     t = _finite_array("tangential_n", tangential_n)
-    if t.shape == (n_feet,):
+    if t.shape == shape:
         return np.abs(t)
-    if t.shape == (n_feet, 2):
-        return np.hypot(t[:, 0], t[:, 1])
-    raise ValueError(f"tangential_n must have shape ({n_feet},) or ({n_feet}, 2), "
+    if t.shape == (*shape, 2):
+        return np.hypot(t[..., 0], t[..., 1])
+    raise ValueError(f"tangential_n must have shape {shape} or {(*shape, 2)}, "
                      f"got shape {t.shape}")
 
 
-def _friction(mu: object, n_feet: int) -> float | np.ndarray:
+def _friction(mu: object, shape: tuple[int, ...]) -> float | np.ndarray:
+    """mu as a float, or an array that broadcasts against the per-foot arrays of ``shape``."""
     if isinstance(mu, (int, float)) and math.isfinite(mu) and mu > 0:
         return float(mu)  # the usual case, without the array round trip
     m = _finite_array("mu", mu)
-    if m.shape not in ((), (n_feet,)) or np.any(m <= 0):
-        raise ValueError(f"mu must be a number > 0 or ({n_feet},) of them, got {m.tolist()!r}")
-    return m
+    per_robot = len(shape) == 2 and m.shape == shape[:1]
+    if (m.shape not in ((), shape) and not per_robot) or np.any(m <= 0):
+        allowed = f"{shape[:1]} (per robot) or {shape}" if len(shape) == 2 else f"{shape}"
+        raise ValueError(f"mu must be a number > 0 or {allowed} of them, got {m.tolist()!r}")
+    return m[:, None] if per_robot else m
 
 
 def _utilisation(normal: np.ndarray, t_mag: np.ndarray, mu: float | np.ndarray,
@@ -64,48 +79,54 @@ def _utilisation(normal: np.ndarray, t_mag: np.ndarray, mu: float | np.ndarray,
 def cone_utilisation(
     normal_n: object, tangential_n: object, mu: object, min_normal_n: float = 1.0
 ) -> np.ndarray:
-    """(n,) friction-cone utilisation |F_t| / (mu F_n) per foot, >= 0 (1 = on the cone).
+    """Friction-cone utilisation |F_t| / (mu F_n) per foot, >= 0 (1 = on the cone).
 
     Args:
-        normal_n: (n,) normal contact force per foot, N (pushing the foot away from the ground
-            is positive).
-        tangential_n: (n,) tangential force magnitude or (n, 2) tangential components, N.
-        mu: friction coefficient, scalar or (n,).
+        normal_n: (n,) or (N, n) normal contact force per foot, N (pushing the foot away from
+            the ground is positive).
+        tangential_n: tangential force magnitude per foot, N, the shape of ``normal_n``, or its
+            components, that shape + (2,).
+        mu: friction coefficient: scalar, (N,) per robot or per foot (the shape of ``normal_n``).
         min_normal_n: feet with less normal force than this, N, are not in contact and get 0.
+
+    Returns the shape of ``normal_n``.
     """
-    normal = _finite_array("normal_n", normal_n)
-    if normal.ndim != 1:
-        raise ValueError(f"normal_n must have shape (n_feet,), got shape {normal.shape}")
+    normal = _normal(normal_n)
     if not (math.isfinite(min_normal_n) and min_normal_n > 0):
         raise ValueError(f"min_normal_n must be a finite number > 0 N, got {min_normal_n!r}")
-    n = normal.shape[0]
-    return _utilisation(normal, _tangential_magnitude(tangential_n, n), _friction(mu, n),
-                        min_normal_n)[1]
+    shape = normal.shape
+    return _utilisation(normal, _tangential_magnitude(tangential_n, shape),
+                        _friction(mu, shape), min_normal_n)[1]
 
 
 def foot_slip_speed(foot_velocity_world: object, in_contact: object) -> np.ndarray:
-    """(n,) horizontal (world x-y) speed of each foot in contact, m/s; 0 for feet in the air.
+    """Horizontal (world x-y) speed of each foot in contact, m/s; 0 for feet in the air.
 
     Args:
-        foot_velocity_world: (n, 3) linear velocity of each foot's contact point, world frame, m/s.
-        in_contact: (n,) booleans.
+        foot_velocity_world: (n, 3) or (N, n, 3) linear velocity of each foot's contact point,
+            world frame, m/s.
+        in_contact: (n,) or (N, n) booleans.
     """
-    v = _velocities(foot_velocity_world)
+    v = _finite_array("foot_velocity_world", foot_velocity_world)
+    if v.ndim not in (2, 3) or v.shape[-1] != 3:
+        raise ValueError("foot_velocity_world must have shape (n_feet, 3) or (N, n_feet, 3), "
+                         f"got shape {v.shape}")
     contact = np.asarray(in_contact)
-    if contact.shape != (v.shape[0],):
-        raise ValueError(f"in_contact must have shape ({v.shape[0]},), got shape {contact.shape}")
+    if contact.shape != v.shape[:-1]:
+        raise ValueError(f"in_contact must have shape {v.shape[:-1]}, got shape {contact.shape}")
     return _slip(v, contact.astype(bool))
 
 
-def _velocities(foot_velocity_world: object) -> np.ndarray:
+def _velocities(foot_velocity_world: object, shape: tuple[int, ...]) -> np.ndarray:
     v = _finite_array("foot_velocity_world", foot_velocity_world)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise ValueError(f"foot_velocity_world must have shape (n_feet, 3), got shape {v.shape}")
+    if v.shape != (*shape, 3):
+        raise ValueError(f"foot_velocity_world must have shape {(*shape, 3)}, "
+                         f"got shape {v.shape}")
     return v
 
 
 def _slip(v: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
-    return np.where(in_contact, np.hypot(v[:, 0], v[:, 1]), 0.0)
+    return np.where(in_contact, np.hypot(v[..., 0], v[..., 1]), 0.0)
 
 
 @dataclass(frozen=True)
@@ -145,7 +166,7 @@ class ConeMetricParams:
 
 
 class ConeMetrics(NamedTuple):
-    """Per-foot (n,) results of ``cone_metrics``."""
+    """Per-foot results of ``cone_metrics``, each of the shape of its ``normal_n``."""
 
     in_contact: np.ndarray  # bool: normal force >= min_normal_n
     utilisation: np.ndarray  # |F_t| / (mu F_n), 0 out of contact
@@ -161,13 +182,16 @@ def cone_metrics(
     mu: object,
     params: ConeMetricParams | None = None,
 ) -> ConeMetrics:
-    """Cone utilisation, slip, cost and violation per foot.
+    """Cone utilisation, slip, cost and violation per foot, for one robot or a batch of N.
 
     Args:
-        normal_n: (n,) normal contact force per foot, N.
-        tangential_n: (n,) tangential force magnitude or (n, 2) components, N.
-        foot_velocity_world: (n, 3) foot contact-point velocity, world frame, m/s.
-        mu: friction coefficient, scalar or (n,).
+        normal_n: (N, n) normal contact force per foot, N; (n,) for one robot.
+        tangential_n: tangential force per foot, N: magnitudes, the shape of ``normal_n``
+            (their absolute value is used), or components, that shape + (2,).
+        foot_velocity_world: foot contact-point velocity, world frame, m/s, the shape of
+            ``normal_n`` + (3,).
+        mu: friction coefficient > 0: a scalar, (N,) per robot (with (N, n) forces) or one per
+            foot (the shape of ``normal_n``).
         params: thresholds (defaults: ``ConeMetricParams()``).
 
     The cost per foot is
@@ -177,25 +201,31 @@ def cone_metrics(
     so it is 0 while the foot sticks well inside the cone (u <= margin, no slip), rises to 1 as
     the force reaches the cone, and adds up to 1 more for sliding; 2 at most. A foot is a
     violation when it is in contact and u >= violation_utilisation or slip >= violation_slip.
-    Feet out of contact have zero utilisation, slip, cost and no violation.
+    Feet out of contact have zero utilisation, slip, cost and no violation. Every operation is
+    elementwise per foot (the same IEEE operations as ``cone_metrics_unchecked``'s float loop),
+    so a batch's robot k is, to the bit, robot k alone.
     """
     p = ConeMetricParams() if params is None else params
-    normal = _finite_array("normal_n", normal_n)
-    if normal.ndim != 1:
-        raise ValueError(f"normal_n must have shape (n_feet,), got shape {normal.shape}")
-    n = normal.shape[0]
-    t_mag = _tangential_magnitude(tangential_n, n)
-    friction = _friction(mu, n)
-    v = _velocities(foot_velocity_world)
-    if v.shape[0] != n:
-        raise ValueError(f"foot_velocity_world must have shape ({n}, 3), got shape {v.shape}")
-    return cone_metrics_unchecked(normal, t_mag, v, friction, p)
+    normal = _normal(normal_n)
+    shape = normal.shape
+    t_mag = _tangential_magnitude(tangential_n, shape)
+    friction = _friction(mu, shape)
+    v = _velocities(foot_velocity_world, shape)
+    in_contact, u = _utilisation(normal, t_mag, friction, p.min_normal_n)
+    slip = _slip(v, in_contact)
+    margin = p.utilisation_margin
+    # min/max round -0.0 to 0.0 where the float loop keeps it; the cost adds a slip part that
+    # is never -0.0, which makes both +0.0.
+    ramp = np.minimum(np.maximum((u - margin) / (1.0 - margin), 0.0), 1.0)
+    cost = ramp + np.minimum(slip / p.slip_speed_ref_mps, 1.0)
+    violation = in_contact & ((u >= p.violation_utilisation) | (slip >= p.violation_slip_mps))
+    return ConeMetrics(in_contact, u, slip, cost, violation)
 
 
 def cone_metrics_unchecked(normal: np.ndarray, t_mag: np.ndarray, v: np.ndarray,
                            mu: float | np.ndarray, p: ConeMetricParams) -> ConeMetrics:
     """``cone_metrics`` without validation: finite (n,) normal forces and tangential
-    magnitudes, (n, 3) velocities, mu > 0 (a float or (n,)); the same result.
+    magnitudes >= 0, (n, 3) velocities, mu > 0 (a float or (n,)); the same result.
 
     The env calls this every step with four feet, where numpy's per-call cost outweighs the
     arithmetic; so the per-foot formulas run on floats (the same IEEE operations as the

@@ -68,7 +68,7 @@ class RollPIDPolicy:
         self.pid.reset()
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        thrust = self.pid(float(info["roll_error"]), float(observation[self.gyro][0]))
+        thrust = self.pid.command(float(info["roll_error"]), float(observation[self.gyro][0]))[0]
         wrench = self.allocation.wrench(thrust)
         action = np.zeros(self.size)
         with np.errstate(divide="ignore", invalid="ignore"):

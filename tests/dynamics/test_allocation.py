@@ -81,6 +81,22 @@ def test_forward_map_is_batched(default: ThrusterAllocation) -> None:
     np.testing.assert_allclose(default.wrench(f)[3, 1], default.wrench(f[3, 1]))
 
 
+def _bits(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("n", [1, 3, 64])
+def test_forward_map_rows_are_the_single_robot_map_to_the_bit(default, tilted, n: int) -> None:
+    forces = np.random.default_rng(n).uniform(0, FMAX, size=(n, 4))
+    for alloc in (default, tilted):
+        w, full = alloc.wrench(forces), alloc.full_wrench(forces)
+        for k in range(n):
+            assert _bits(alloc.wrench(forces[k]), w[k])
+            assert _bits(alloc.wrench(forces[k:k + 1]), w[k:k + 1])
+            assert _bits(alloc.full_wrench(forces[k]), full[k])
+
+
 def test_matrices_are_read_only(default: ThrusterAllocation) -> None:
     with pytest.raises(ValueError):
         default.matrix[0, 0] = 2.0
@@ -211,6 +227,46 @@ def test_from_params_matches_the_constructor() -> None:
     np.testing.assert_array_equal(a.full_matrix, b.full_matrix)
     assert a.max_thrust_n == p.max_thrust_n
     np.testing.assert_array_equal(a.reference_m, np.zeros(3))
+
+
+def _requests(alloc: ThrusterAllocation, rng: np.random.Generator) -> np.ndarray:
+    """Wrenches inside and outside the reachable set, huge ones, zero and exact vertices."""
+    fmax = max(alloc.max_thrust_n, 1.0)
+    vertices = np.array(np.meshgrid(*[[0.0, alloc.max_thrust_n]] * 4)).reshape(4, -1).T
+    return np.vstack([
+        alloc.wrench(rng.uniform(0, fmax, (60, 4))),  # reachable
+        alloc.wrench(vertices),
+        rng.uniform(-1, 1, (120, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0],
+        rng.normal(0, [100, 10, 10], (60, 3)),
+        rng.normal(0, 1e6, (10, 3)),
+        [[0.0, 0.0, 0.0], [-0.0, -0.0, -0.0], [-50.0, 0.0, 0.0], [1e13, 1.0, -1.0],
+         [1e300, -1e300, 1e300], [1e308, 0.0, 0.0], [1e300, 1e299, 0.0], [-1e300, 0.0, 0.0]],
+    ])
+
+
+@pytest.mark.parametrize("index", range(5))
+@pytest.mark.parametrize("priority", [DEFAULT_PRIORITY, (1.0, 1.0, 1.0), (2.0, 0.5, 0.0)])
+def test_batched_allocation_is_batch_consistent_to_the_bit(index: int, priority) -> None:
+    alloc = layouts()[index]
+    rng = np.random.default_rng(30 + index)
+    requests = _requests(alloc, rng)
+    forces = alloc.allocate(requests, priority)
+    assert forces.shape == (len(requests), 4)
+    assert np.all((forces >= 0) & (forces <= alloc.max_thrust_n))
+    for k in range(len(requests)):
+        assert _bits(alloc.allocate(requests[k], priority), forces[k]), k
+    for n in (1, 3, 64):
+        rows = rng.permutation(len(requests))[:n]
+        assert _bits(alloc.allocate(requests[rows], priority), forces[rows])
+
+
+def test_allocation_shapes(default: ThrusterAllocation) -> None:
+    assert default.allocate([20.0, 0.0, 0.0]).shape == (4,)
+    assert default.allocate([[20.0, 0.0, 0.0]]).shape == (1, 4)
+    assert default.allocate(np.zeros((5, 3))).shape == (5, 4)
+    assert default.allocate(np.zeros((0, 3))).shape == (0, 4)
+    np.testing.assert_allclose(default.allocate([[20.0, 0.0, 0.0]] * 2), np.full((2, 4), 5.0),
+                               atol=1e-12)
 
 
 def test_priority_as_list_or_array_gives_the_same_result(default: ThrusterAllocation) -> None:
@@ -363,6 +419,10 @@ def test_bad_construction_raises(kwargs: dict, name: str) -> None:
     ([20.0, 0.0, 0.0], (0.0, 0.0, 0.0), "priority"),
     ([20.0, 0.0, 0.0], (1.0, np.nan, 1.0), "priority"),
     ([20.0, 0.0, 0.0], ([1.0], 1.0, 1.0), "priority"),
+    (np.zeros((2, 3, 3)), DEFAULT_PRIORITY, "wrench"),
+    (np.zeros((4, 2)), DEFAULT_PRIORITY, "wrench"),
+    ([[20.0, 0.0, 0.0], [20.0, np.nan, 0.0]], DEFAULT_PRIORITY, r"wrench.*rows \[1\]"),
+    ([["a", 0.0, 0.0]], DEFAULT_PRIORITY, "wrench"),
 ])
 def test_bad_allocation_input_raises(default: ThrusterAllocation, wrench, priority,
                                      name: str) -> None:

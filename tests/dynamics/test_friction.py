@@ -121,9 +121,77 @@ def test_params_are_frozen() -> None:
         ConeMetricParams().min_normal_n = 2.0  # type: ignore[misc]
 
 
+def _bits(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _robots(rng: np.random.Generator, n: int):
+    normal = rng.uniform(-1, 20, (n, 4)) * (rng.random((n, 4)) < 0.8)
+    normal[::3, 0] = 1.0  # on the contact threshold
+    tangential = rng.uniform(0, 12, (n, 4, 2))
+    v = rng.normal(0, 0.05, (n, 4, 3))
+    v[::4] = 0.0
+    return normal, tangential, v
+
+
+@pytest.mark.parametrize("n", [1, 3, 64])
+@pytest.mark.parametrize("mu_kind", ["scalar", "robot", "foot"])
+@pytest.mark.parametrize("components", [False, True])
+def test_batched_metrics_are_batch_consistent_to_the_bit(n: int, mu_kind: str,
+                                                         components: bool) -> None:
+    rng = np.random.default_rng(n)
+    normal, tangential, v = _robots(rng, n)
+    if not components:
+        tangential = tangential[..., 0]  # signed: the magnitude is its absolute value
+    mu = {"scalar": MU, "robot": rng.uniform(0.3, 1.0, n),
+          "foot": rng.uniform(0.3, 1.0, (n, 4))}[mu_kind]
+    batch = cone_metrics(normal, tangential, v, mu)
+    for field in batch:
+        assert field.shape == (n, 4)
+    for k in range(n):
+        mu_k = mu if mu_kind == "scalar" else mu[k]
+        # Robot k alone, as a batch of one and in the single-robot shapes.
+        one = cone_metrics(normal[k:k + 1], tangential[k:k + 1], v[k:k + 1],
+                           mu if mu_kind == "scalar" else mu[k:k + 1])
+        single = cone_metrics(normal[k], tangential[k], v[k],
+                              mu_k if mu_kind != "robot" else float(mu_k))
+        for b, o, s in zip(batch, one, single, strict=True):
+            assert _bits(b[k:k + 1], o) and _bits(b[k], s)
+    u = cone_utilisation(normal, tangential, mu)
+    assert _bits(u, batch.utilisation)
+    assert _bits(foot_slip_speed(v, batch.in_contact), batch.slip_speed)
+
+
+def test_per_robot_friction_applies_to_all_its_feet() -> None:
+    normal = np.full((2, 4), 10.0)
+    tangential = np.full((2, 4), 3.0)
+    m = cone_metrics(normal, tangential, np.zeros((2, 4, 3)), [0.5, 1.0])
+    np.testing.assert_allclose(m.utilisation, [[0.6] * 4, [0.3] * 4], atol=1e-12)
+
+
+N2 = (np.full((2, 4), 10.0), np.zeros((2, 4)), np.zeros((2, 4, 3)), MU)
+
+
+@pytest.mark.parametrize(("args", "name"), [
+    ((N2[0], np.zeros((2, 3)), *N2[2:]), "tangential_n"),
+    ((N2[0], np.zeros((2, 4, 3)), *N2[2:]), "tangential_n"),
+    ((np.full((2, 4, 1), 10.0), *N2[1:]), "normal_n"),
+    ((*N2[:2], np.zeros((2, 4, 2)), MU), "foot_velocity_world"),
+    ((*N2[:2], np.zeros((4, 3)), MU), "foot_velocity_world"),
+    ((*N2[:3], [0.6, 0.6, 0.6]), "mu"),
+    ((*N2[:3], [0.6, -0.6]), "mu"),
+    ((*N2[:3], np.full((2, 3), 0.6)), "mu"),
+    ((*N2[:3], np.nan), "mu"),
+])
+def test_bad_batched_inputs_raise_naming_the_parameter(args: tuple, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        cone_metrics(*args)
+
+
 @pytest.mark.parametrize(("args", "name"), [
     ((np.full(3, 10.0), np.zeros(4), STILL, MU), "tangential_n"),
-    ((np.full((4, 1), 10.0), np.zeros(4), STILL, MU), "normal_n"),
+    ((np.full((4, 1, 1), 10.0), np.zeros(4), STILL, MU), "normal_n"),
     ((np.array([10.0, np.nan, 1.0, 1.0]), np.zeros(4), STILL, MU), "normal_n"),
     ((np.full(4, 10.0), np.zeros((4, 3)), STILL, MU), "tangential_n"),
     ((np.full(4, 10.0), np.zeros(4), np.zeros((4, 2)), MU), "foot_velocity_world"),

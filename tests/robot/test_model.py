@@ -187,7 +187,7 @@ def _push_on_beam(with_thrust: bool) -> tuple[bool, float]:
         sim.apply_trunk_force(np.array([0.0, 10.0 if 0.5 <= t < 0.6 else 0.0, 0.0]))
         if with_thrust:
             e = inverted_pendulum_roll(sim.com_position(), sim.foot_positions_world().mean(0))
-            sim.set_thrust(pid(e, sim.trunk_angvel_body()[0]))
+            sim.set_thrust(pid.command(e, sim.trunk_angvel_body()[0])[0])
         sim.step(int(round(control_dt / sim.timestep)))
         max_roll = max(max_roll, abs(sim.trunk_rpy()[0]))
     fell = sim.trunk_position()[2] < SceneParams().beam_height_m + 0.3
