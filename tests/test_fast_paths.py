@@ -25,6 +25,12 @@ def _same(a, b) -> bool:
     return np.asarray(a).dtype == np.asarray(b).dtype and np.array_equal(a, b)
 
 
+def _bits(a, b) -> bool:
+    """Same dtype, shape and bytes (so -0.0 is not 0.0)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
 # -- allocation --------------------------------------------------------------------------------
 
 def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
@@ -64,6 +70,29 @@ def test_unchecked_allocation_is_the_validated_one_and_the_full_enumeration(tilt
         assert _same(fast, _enumerated(alloc, w))
 
 
+@pytest.mark.parametrize("tilt", [0.0, 20.0])
+def test_batched_allocation_is_the_unchecked_one_row_by_row(tilt: float) -> None:
+    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt))
+    rng = np.random.default_rng(10)
+    wrenches = rng.uniform(-1, 1, (600, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0]
+    wrenches[:200] *= 0.1  # mostly inside the box
+    wrenches[200:260] = alloc.wrench(rng.uniform(0, alloc.max_thrust_n, (60, 4)))
+    wrenches[260:264] = [[0.0, 0.0, 0.0], [1e300, 1e299, 0.0], [1e13, -5.0, 1.0], [-50, 0, 0]]
+    batch = alloc.allocate(wrenches)
+    for w, row in zip(wrenches, batch, strict=True):
+        assert _bits(alloc.allocate_unchecked(w.copy()), row)
+        assert _bits(_enumerated(alloc, w), row)
+
+
+def test_batched_forward_map_is_the_single_robot_product() -> None:
+    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=20.0))
+    forces = np.random.default_rng(11).uniform(0, alloc.max_thrust_n, (300, 4))
+    w, full = alloc.wrench(forces), alloc.full_wrench(forces)
+    for k, f in enumerate(forces):
+        # The former map of one robot: a vector-matrix product.
+        assert _bits(w[k], f @ alloc.matrix.T) and _bits(full[k], f @ alloc.full_matrix.T)
+
+
 # -- friction ----------------------------------------------------------------------------------
 
 def test_unchecked_cone_metrics_match_the_validated_and_vectorised_forms() -> None:
@@ -89,6 +118,27 @@ def test_unchecked_cone_metrics_match_the_validated_and_vectorised_forms() -> No
                 assert _same(a, b) and _same(a, c)
 
 
+def test_batched_cone_metrics_are_the_unchecked_ones_row_by_row() -> None:
+    rng = np.random.default_rng(12)
+    n = 200
+    normal = rng.uniform(-1, 20, (n, 4)) * (rng.random((n, 4)) < 0.8)
+    normal[:10] = 1.0  # on the contact threshold
+    tangential = rng.uniform(0, 12, (n, 4))
+    tangential[::7] = 0.0
+    v = rng.normal(0, 0.05, (n, 4, 3))
+    v[::5] = 0.0
+    mu_robot, mu_foot = rng.uniform(0.3, 1.0, n), rng.uniform(0.3, 1.0, (n, 4))
+    for params in (ConeMetricParams(), ConeMetricParams(utilisation_margin=0.0,
+                                                        violation_utilisation=0.5)):
+        for mu, row_mu in ((0.6, lambda k: 0.6), (mu_robot, lambda k: float(mu_robot[k])),
+                           (mu_foot, lambda k: mu_foot[k])):
+            batch = cone_metrics(normal, tangential, v, mu, params)
+            for k in range(n):
+                fast = cone_metrics_unchecked(normal[k], tangential[k], v[k], row_mu(k), params)
+                for a, b in zip(fast, batch, strict=True):
+                    assert _bits(a, b[k])
+
+
 # -- leg pipeline ------------------------------------------------------------------------------
 
 def test_unchecked_ik_and_rate_limit_match_the_validated_ones() -> None:
@@ -97,40 +147,46 @@ def test_unchecked_ik_and_rate_limit_match_the_validated_ones() -> None:
     rng = np.random.default_rng(2)
     for scale in (0.05, 0.3, 1.0):  # reachable, some out of reach, mostly out of reach
         for _ in range(100):
-            p = np.array([0.0, 0.0, -0.45]) + rng.normal(0, scale, (4, 3))
+            p = np.array([0.0, 0.0, -0.45]) + rng.normal(0, scale, (8, 4, 3))  # 8 robots
             q, ok = kin.inverse(p)
             q_fast, ok_fast = kin.inverse_unchecked(p)
             assert _same(q, q_fast) and _same(ok, ok_fast)
-    limiter.reset(np.zeros((4, 3)))
+    limiter.reset(np.zeros((8, 4, 3)))
     twin = pipeline.limiter.__class__(DT, limiter.max_rate, limiter.lower, limiter.upper,
-                                      q0=np.zeros((4, 3)))
+                                      q0=np.zeros((8, 4, 3)))
     for _ in range(50):
-        target = rng.normal(0, 1.0, (4, 3))
+        target = rng.normal(0, 1.0, (8, 4, 3))
         assert _same(limiter(target), twin.limit_unchecked(target))
 
 
 @pytest.mark.parametrize("name", ["trot", "walk", "narrow_trot"])
 def test_unchecked_pipeline_step_is_the_checked_one(name: str) -> None:
-    a = LegPipeline(gait(name), ROBOT, DT, 3.0)
-    b = LegPipeline(gait(name), ROBOT, DT, 3.0)
+    a = LegPipeline(gait(name), ROBOT, DT, 3.0, n=3)
+    b = LegPipeline(gait(name), ROBOT, DT, 3.0, n=3)
     a.reset()
     b.reset()
     rng = np.random.default_rng(3)
     for k in range(400):
-        residual = None if k % 3 == 0 else rng.uniform(-0.05, 0.05, (4, 3))
-        offset, heading = rng.normal(0, 0.02), rng.normal(0, 0.05)
-        assert _same(a.step(residual, offset, heading), b.step_unchecked(residual, offset, heading))
+        residual = None if k % 3 == 0 else rng.uniform(-0.05, 0.05, (3, 4, 3))
+        offset, heading = rng.normal(0, 0.02, 3), rng.normal(0, 0.05, 3)
+        rate = rng.uniform(0.0, 2.0, 3)
+        assert _same(a.step(residual, offset, heading, rate),
+                     b.step_unchecked(residual, offset, heading, rate))
         assert _same(a.reachable, b.reachable) and _same(a.foot_targets, b.foot_targets)
 
 
 def test_line_weight_is_the_blend_weight() -> None:
     scheduler = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0).scheduler
-    for t in np.linspace(0.0, scheduler.duration_s + 0.1, 2001):
+    times = np.linspace(0.0, scheduler.duration_s + 0.1, 2001)
+    for t in times:
         assert _same(scheduler._line_weight(float(t)), scheduler._line_blend(float(t))[0])
+    weights = scheduler._line_weight(times)  # (N, 4) for N times, row by row the same
+    assert _same(weights, scheduler._line_blend(times)[0])
+    assert _same(weights, np.array([scheduler._line_weight(float(t)) for t in times]))
 
 
 def test_path_placement_matches_the_vectorised_update() -> None:
-    """The float loop against the update as first written in numpy."""
+    """The batched update (one robot) against the update as first written in numpy."""
     pipeline = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0)
     placement, table = pipeline.placement, gait("narrow_trot")
     pipeline.reset()
@@ -138,9 +194,8 @@ def test_path_placement_matches_the_vectorised_update() -> None:
     rng = np.random.default_rng(4)
     for _ in range(350):
         lateral, heading = rng.normal(0, 0.02), rng.normal(0, 0.05)
-        got = pipeline.step(None, lateral, heading)
-        del got
-        timing = pipeline.timing
+        pipeline.step(None, lateral, heading)
+        timing = pipeline.timing._replace(**{f: v[0] for f, v in pipeline.timing._asdict().items()})
         ref_heading = heading if ref_heading is None else ref_heading
         ref_heading += (heading - ref_heading) * placement._smoothing
         stance = np.asarray(timing.stance)
@@ -158,7 +213,7 @@ def test_path_placement_matches_the_vectorised_update() -> None:
             swing = ~stance
             offset[swing] = lift[swing] + (target[swing] - lift[swing]) * _smoothstep(
                 progress[swing])
-        assert _same(placement.offset, offset)
+        assert _same(placement.offset[0], offset)
 
 
 # -- observation -------------------------------------------------------------------------------

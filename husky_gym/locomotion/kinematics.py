@@ -76,7 +76,6 @@ _HUGE = 1e100
 # Plane angles of the two hf candidates relative to the target's own plane angle, rad.
 _CANDIDATE_OFFSETS = _readonly([0.0, np.pi])
 
-_ONES3 = _readonly(np.ones(3))  # sums over the joint axis by matmul, cheaper than a reduction
 
 
 def _wrap(angle: FloatArray) -> FloatArray:
@@ -402,8 +401,11 @@ class LegKinematics:
         the joint-range edges. Ties are broken towards the first candidate found.
 
         Args:
-            p: foot targets in the hip frame, m, shape (..., 3). Coordinates beyond 1e100 m are
-                shrunk along their direction first, which changes the answer by ~1e-100 m.
+            p: foot targets in the hip frame, m, shape (..., 3), e.g. (N, 4, 3) for N robots'
+                legs. Coordinates beyond 1e100 m are shrunk along their direction first, which
+                changes the answer by ~1e-100 m. Each target is solved alone (elementwise
+                arithmetic, the projection row by row), so a target's result does not depend
+                on the batch it came in.
 
         Returns:
             q: joint angles (hf, hs, knee), rad, shape (..., 3), always finite and in range.
@@ -412,15 +414,16 @@ class LegKinematics:
         Raises:
             ValueError: p has the wrong shape or is not finite.
         """
-        pa, peak = _as_batch(p, "p")
+        pa, peak = _as_batch(p, "p")  # the one check: a single max over |p|
         if peak > _HUGE:
             row_peak = np.abs(pa).max(axis=-1, keepdims=True)
             pa = pa * np.where(row_peak > _HUGE, _HUGE / np.maximum(row_peak, _HUGE), 1.0)
         return self._inverse(pa)
 
     def inverse_unchecked(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
-        """:meth:`inverse` without validation, for a finite float array (..., 3) whose
-        coordinates are below 1e100 m (the leg pipeline's targets); the same result."""
+        """:meth:`inverse` without its input check, for a finite float array (..., 3) whose
+        coordinates are below 1e100 m; the same result. :meth:`inverse` costs one reduction
+        more and serves every caller."""
         return self._inverse(p)
 
     def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
@@ -441,10 +444,11 @@ class LegKinematics:
             q_raw[..., 0] += self._hf_mid
         q_raw[..., 1], q_raw[..., 2] = self._planar_ik(r * sgn, -x, x * x + r * r)
         q = self._clip(q_raw)
-        # Reachable iff the unclipped solution is in range: a summed deviation via one matmul is
-        # the cheapest reduction over the joint axis.
+        # Reachable iff the unclipped solution is in range. The deviation is summed over the three
+        # joints in a fixed order, elementwise, so a target's flag does not depend on the batch.
         # asarray: a single (3,) target gives a numpy scalar, and ok must stay assignable.
-        ok = np.asarray(np.abs(q_raw - q) @ _ONES3 <= _ANGLE_TOL)
+        dev = np.abs(q_raw - q)
+        ok = np.asarray(dev[..., 0] + dev[..., 1] + dev[..., 2] <= _ANGLE_TOL)
         if not ok.all():
             bad = ~ok
             q[bad], ok[bad] = self._project(pa[bad])

@@ -6,8 +6,9 @@ the stateless per-tick speed limit (:func:`rate_limit`) and the stateful firmwar
 joint from the previous command, and is then saturated to the joint ranges.
 
 Joint arrays are in rad with the joints along the last axis in the order (hf, hs, knee), e.g.
-``(4, 3)`` for legs FR, FL, BR, BL. Limits broadcast against the joint arrays, so a ``(3,)``
-range serves all legs. The defaults are those of
+``(4, 3)`` for legs FR, FL, BR, BL, ``(N, 4, 3)`` for N robots, or leg-major ``(N, 12)``. Limits
+broadcast against the joint arrays, so a ``(3,)`` range serves all legs (of a leg-major
+``(..., 12)`` array too, read as ``(..., 4, 3)``). The defaults are those of
 :mod:`husky_gym.locomotion.kinematics` (hf +-35 deg, hs +-90 deg, knee 10..160 deg; 25 rad/s).
 """
 
@@ -88,12 +89,29 @@ def _positive_rates(value: ArrayLike) -> FloatArray:
 
 def _broadcast_to_joints(value: FloatArray, shape: tuple[int, ...], name: str) -> FloatArray:
     try:
-        out = np.broadcast_to(value, shape)
+        return np.broadcast_to(value, shape)
     except ValueError:
+        pass
+    if shape and shape[-1] % 3 == 0:
+        # Leg-major (..., 3k) joints: a per-joint-kind (3,) or per-leg (k, 3) value.
+        try:
+            legs = np.broadcast_to(value, (*shape[:-1], shape[-1] // 3, 3))
+            return np.ascontiguousarray(legs).reshape(shape)
+        except ValueError:
+            pass
+    raise ValueError(
+        f"{name} of shape {value.shape} does not broadcast to the joint shape {shape}"
+    )
+
+
+def _row_mask(mask: ArrayLike, n: int) -> BoolArray:
+    rows = np.asarray(mask)
+    if rows.shape != (n,) or rows.dtype != np.bool_:
         raise ValueError(
-            f"{name} of shape {value.shape} does not broadcast to the joint shape {shape}"
-        ) from None
-    return out
+            f"mask must be a bool array of shape ({n},) (True: reset that robot), got "
+            f"{rows.dtype} {rows.shape}"
+        )
+    return rows
 
 
 def saturate(
@@ -186,8 +204,11 @@ class RateLimiter:
         upper: upper joint limits, rad, broadcastable to the joint shape (inf: none).
         q0: optional initial command; the same as calling :meth:`reset` with it.
 
-    The joint shape is fixed by :meth:`reset` (e.g. (4, 3) for all legs); calling the limiter
-    before any reset raises RuntimeError, because the firmware needs a starting command.
+    The joint shape is fixed by :meth:`reset` (e.g. (4, 3) for all legs, (N, 4, 3) or (N, 12)
+    for N robots); calling the limiter before any reset raises RuntimeError, because the
+    firmware needs a starting command. ``reset(q0, mask)`` restarts some robots of a batch
+    and leaves the others' previous commands as they are. Every operation is elementwise, so
+    a robot's commands do not depend on the batch.
     """
 
     def __init__(
@@ -238,15 +259,38 @@ class RateLimiter:
         """Copy of the previous command, rad, or None before the first reset."""
         return None if self._prev is None else self._prev.copy()
 
-    def reset(self, q0: ArrayLike) -> FloatArray:
+    def reset(self, q0: ArrayLike, mask: ArrayLike | None = None) -> FloatArray:
         """Set the previous command (typically the measured joint angles, rad).
 
         The stored command is q0 saturated to the ranges, so the first commands after a reset
         from outside the ranges start at the nearest limit. Returns a copy of it.
 
+        Args:
+            q0: joint angles, rad. Without a mask it fixes the joint shape; with one it must
+                have the joint shape of the earlier reset, e.g. (N, 4, 3) or (N, 12).
+            mask: optional (N,) bool, True for the robots (rows of q0) to reset; the other
+                rows keep their previous command, and their q0 rows are not read.
+
         Raises:
-            ValueError: q0 not finite or its shape incompatible with the limits or rates.
+            ValueError: q0 not finite (in the rows reset) or its shape incompatible with the
+                limits, rates or the earlier reset; mask of the wrong shape or type.
         """
+        if mask is not None:
+            if self._prev is None or self._lo_b is None or self._hi_b is None:
+                raise ValueError("reset with a mask needs an earlier reset(q0) of the batch")
+            rows = _row_mask(mask, self._prev.shape[0] if self._prev.ndim else -1)
+            try:
+                start = np.asarray(q0, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError("q0 must be a numeric array in rad") from None
+            if start.shape != self._prev.shape:
+                raise ValueError(
+                    f"q0 must have the joint shape {self._prev.shape} of the earlier reset, "
+                    f"got {start.shape}"
+                )
+            picked = _finite_array(start[rows], "q0")
+            self._prev[rows] = np.minimum(np.maximum(picked, self._lo_b[rows]), self._hi_b[rows])
+            return self._prev.copy()
         start = _finite_array(q0, "q0")
         shape = start.shape
         lo = _broadcast_to_joints(self._lower, shape, "lower")
@@ -279,11 +323,16 @@ class RateLimiter:
             raise ValueError(
                 f"q_target must have the joint shape {self._prev.shape}, got {target.shape}"
             )
-        return self.limit_unchecked(target)
+        return self._limit(target)
 
     def limit_unchecked(self, q_target: FloatArray) -> FloatArray:
-        """``self(q_target)`` without validation, for a finite float array of the joint shape
-        after :meth:`reset` (the leg pipeline's IK output); the same result."""
+        """``self(q_target)`` without its input check, for a finite float array of the joint
+        shape after :meth:`reset`; the same result. ``self(q_target)`` costs one finiteness
+        check more and serves every caller."""
+        return self._limit(q_target)
+
+    def _limit(self, q_target: FloatArray) -> FloatArray:
+        """The limit for a trusted target (finite, of the joint shape, after a reset)."""
         prev, step = self._prev, self._step
         cmd = np.minimum(np.maximum(q_target, prev - step), prev + step)  # type: ignore[operator]
         np.minimum(np.maximum(cmd, self._lo_b, out=cmd), self._hi_b, out=cmd)

@@ -1,21 +1,29 @@
 """The open-loop leg pipeline: gait scheduler, residual foot offsets, IK, saturation, rate limit.
 
-One control tick turns the gait clock into 12 joint position targets for the servos (leg-major,
-HF HS knee per leg, rad). Residual offsets (4, 3) in hip frames [m] are added to the Bezier foot
-targets before IK; a zero residual gives the open-loop gait exactly.
+One control tick turns each robot's gait clock into 12 joint position targets for its servos
+(leg-major, HF HS knee per leg, rad), for a batch of N robots at once: joints (N, 12), feet
+(N, 4, 3) in hip frames [m], legs FR, FL, BR, BL. Residual offsets (N, 4, 3) are added to the
+Bezier foot targets before IK; a zero residual gives the open-loop gait exactly. Every step is
+elementwise per robot (or one fixed-shape product per robot), so robot k of a batch gets the
+bits a batch of one fed its inputs gets.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
 from husky_gym.locomotion.scheduler import GaitScheduler, GaitTiming
 from husky_gym.robot.params import RobotParams
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 
 def leg_kinematics(robot: RobotParams) -> LegKinematics:
@@ -40,7 +48,7 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 class PathPlacement:
-    """Steers the swing feet so the gait stays on the path's centre line.
+    """Steers the swing feet so the gait stays on the path's centre line, for N robots.
 
     An open-loop gait on a beam has nothing that holds it over the beam: a small lateral velocity
     or heading error carries the robot off (the open-loop narrow trot drifts 6 mm/s sideways and
@@ -57,140 +65,236 @@ class PathPlacement:
       landing the feet geometrically on the line (the opposite sign) turned it further until it
       fell after 2.9 s. The heading used is averaged over about one gait period, because the
       trot rocks the trunk in yaw every half cycle and placing feet against the rocking pumps it.
+
+    State per robot (rows of N): ``heading`` (N,) filtered heading [rad] (``heading_set`` (N,)
+    False until the first update after a reset), ``offset`` (N, 4) lateral foot offsets [m],
+    ``lift_offset`` (N, 4) each foot's offset at its last lift-off [m], ``was_stance`` (N, 4).
     """
 
     def __init__(self, table: GaitTable, hip_offsets_m: np.ndarray, control_dt: float,
-                 gain: float = 0.2, heading_gain: float = 1.0) -> None:
+                 gain: float = 0.2, heading_gain: float = 1.0, n: int = 1) -> None:
         for name, value in (("gain", gain), ("heading_gain", heading_gain)):  # dimensionless
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name} must be in [0, 1], got {value!r}")
         self.table = table
         self.gain = gain
         self.heading_gain = heading_gain
+        self.n = _robot_count(n)
         self._smoothing = min(1.0, control_dt / table.period_s)
         self.hip_x = np.asarray(hip_offsets_m)[:, 0]
         self.landing_x = self.hip_x + table.step_length_m * table.duty / 2.0
-        self.reset()
+        self._heading_x = self.heading_gain * self.landing_x  # (4,) [m]
+        self._lift_phase = np.asarray(self.table.phase, dtype=np.float64)
+        self._swing_width = 1.0 - self.table.duty
+        self.heading = np.zeros(self.n)
+        self.heading_set = np.zeros(self.n, dtype=bool)
+        self.offset = np.zeros((self.n, 4))
+        self.lift_offset = np.zeros((self.n, 4))
+        self.was_stance = np.ones((self.n, 4), dtype=bool)
+        self._fresh = True  # some robot has no filtered heading yet
 
-    def reset(self) -> None:
-        self._heading: float | None = None
-        self.offset = np.zeros(4)
-        self._lift_offset = [0.0] * 4
-        self._was_stance = [True] * 4
-        self._lift_phase = np.asarray(self.table.phase, dtype=float).tolist()
+    def reset(self, mask: ArrayLike | None = None) -> None:
+        """Forget the heading and the offsets of the robots where mask (N,) is True (all: None)."""
+        rows = _rows(mask, self.n)
+        self.heading[rows] = 0.0
+        self.heading_set[rows] = False
+        self.offset[rows] = 0.0
+        self.lift_offset[rows] = 0.0
+        self.was_stance[rows] = True
+        self._fresh = True
 
-    def update(self, timing: GaitTiming, lateral_offset_m: float,
-               heading_rad: float) -> np.ndarray:
-        # Four feet: the per-foot arithmetic runs on floats (numpy's per-call cost dwarfs it);
-        # the smoothstep stays in numpy, whose power rounds differently from Python's.
-        if self._heading is None:
-            self._heading = heading_rad
-        self._heading += (heading_rad - self._heading) * self._smoothing
-        heading_rad = self._heading
-        stance = np.asarray(timing.stance).tolist()
-        offset, lift = self.offset.tolist(), self._lift_offset
-        for i, (was, now) in enumerate(zip(self._was_stance, stance)):
-            if was and not now:
-                lift[i] = offset[i]
-        self._was_stance = stance
-        if timing.done or all(stance):
-            return self.offset.copy()
-        if timing.block < 0:  # half steps: one swing over the whole half step
-            progress = [timing.s] * 4
-        else:
-            width = 1.0 - self.table.duty
-            progress = [min(max(((timing.phase - lift_phase) % 1.0) / width, 0.0), 1.0)
-                        for lift_phase in self._lift_phase]
-        lateral = -self.gain * lateral_offset_m
-        tan_heading = math.tan(heading_rad)
-        landing_x = self.landing_x.tolist()
-        swing = [i for i, on_ground in enumerate(stance) if not on_ground]
-        blend = _smoothstep(np.array([progress[i] for i in swing])).tolist()
-        for i, b in zip(swing, blend):
-            target = lateral + self.heading_gain * landing_x[i] * tan_heading
-            offset[i] = lift[i] + (target - lift[i]) * b
-        self.offset = np.array(offset)
+    def update(self, timing: GaitTiming, lateral_offset_m: FloatArray,
+               heading_rad: FloatArray) -> FloatArray:
+        """Lateral foot offsets (N, 4) [m] for this tick, from (N,) timing arrays, the trunk's
+        lateral offsets from the centre line (N,) [m] and its headings along the path (N,)
+        [rad]. Inputs are trusted (the pipeline validates them)."""
+        if self._fresh:  # a robot's first heading after a reset starts its filter
+            np.copyto(self.heading, heading_rad, where=~self.heading_set)
+            self.heading_set[:] = True
+            self._fresh = False
+        self.heading = self.heading + (heading_rad - self.heading) * self._smoothing
+        stance = timing.stance
+        swinging = ~stance
+        self.lift_offset = np.where(self.was_stance & swinging, self.offset, self.lift_offset)
+        self.was_stance = stance.copy()
+        since_lift = (timing.phase[:, None] - self._lift_phase) % 1.0
+        progress = np.minimum(np.maximum(since_lift / self._swing_width, 0.0), 1.0)
+        # In the half steps each swing lasts the whole half step.
+        progress = np.where((timing.block < 0)[:, None], timing.s[:, None], progress)
+        # libm's tan per robot: numpy's vectorised tan can differ from it in the last bit.
+        tan_heading = np.fromiter(map(math.tan, self.heading.tolist()), np.float64, self.n)
+        target = (-self.gain * lateral_offset_m)[:, None] + self._heading_x * tan_heading[:, None]
+        lift = self.lift_offset
+        swung = lift + (target - lift) * _smoothstep(progress)
+        # Feet on the ground keep their offsets (all four once the schedule is done).
+        self.offset = np.where(swinging, swung, self.offset)
         return self.offset.copy()
 
 
 class LegPipeline:
-    """Gait scheduler -> (+ residual) -> IK -> saturation and rate limit, per control tick."""
+    """Gait scheduler -> (+ residual) -> IK -> saturation and rate limit, per control tick.
+
+    Runs N robots (``n``) on one gait, each with its own clock ``t`` (N,) [s]: ``reset(mask)``
+    restarts some, ``step`` advances each by ``control_dt * rate`` and returns the joint targets
+    (N, 12) [rad]. After a step, ``foot_targets`` (N, 4, 3) [m], ``reachable`` (N, 4),
+    ``command`` (N, 12) [rad], ``timing`` (a GaitTiming of (N,) arrays), ``stance`` (N, 4),
+    ``phase`` (N,) and ``done`` (N,) describe it.
+    """
 
     def __init__(self, table: GaitTable, robot: RobotParams, control_dt: float,
-                 seconds: float) -> None:
+                 seconds: float, n: int = 1) -> None:
+        if not (isinstance(control_dt, (int, float, np.floating)) and
+                0.0 < control_dt < float("inf")):
+            raise ValueError(f"control_dt must be a finite number > 0 s, got {control_dt!r}")
         self.robot = robot
-        self.control_dt = control_dt
+        self.control_dt = float(control_dt)
+        self.n = _robot_count(n)
         self.kinematics = leg_kinematics(robot)
         self.scheduler = GaitScheduler(table, neutral_stance(robot), cycles_for(table, seconds))
         self.limiter = RateLimiter(control_dt, robot.servo.max_speed_rad_s,
                                    self.kinematics.joint_lower, self.kinematics.joint_upper)
-        self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()), control_dt)
+        self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()), control_dt,
+                                        n=self.n)
                           if table.on_centre_line else None)
-        self.reset()
+        self._t = np.zeros(self.n)
+        # The rest stance at t = 0, the same for every robot.
+        rest, self.timing = self.scheduler.targets_at(self._t)
+        self.foot_targets = rest
+        q, _ = self.kinematics.inverse(rest)
+        self.command = self.limiter.reset(q).reshape(self.n, 12)
+        self.reachable = np.ones((self.n, 4), dtype=bool)
 
-    def reset(self) -> np.ndarray:
-        """Back to t = 0; returns the joint targets of the rest stance, (12,)."""
-        targets, self.timing = self.scheduler.reset()
-        if self.placement is not None:
-            self.placement.reset()
-        self.foot_targets = targets
-        q, _ = self.kinematics.inverse(targets)
-        self.command = self.limiter.reset(q).ravel()
-        self.reachable = np.ones(4, dtype=bool)
-        return self.command.copy()
+    @property
+    def t(self) -> FloatArray:
+        """(N,) gait clock of each robot [s] (a copy)."""
+        return self._t.copy()
 
-    def step(self, residual_m: np.ndarray | None = None, path_offset_m: float = 0.0,
-             path_heading_rad: float = 0.0, rate: float = 1.0) -> np.ndarray:
-        """Advance one control period; returns the 12 joint targets (rad) for the servos.
+    def reset(self, mask: ArrayLike | None = None) -> FloatArray:
+        """Restart the clocks of the robots where mask (N,) is True (all when None).
 
-        ``residual_m`` (4, 3) is added to the foot targets [m, hip frames]. For gaits on the
-        centre line, ``path_offset_m`` and ``path_heading_rad`` are the trunk's lateral offset
-        from the path's centre line and its heading relative to the path. ``rate`` (>= 0)
-        scales the gait's clock over this period: 0.5 walks the same steps at half the cadence
-        and half the speed, 0 holds the current targets.
+        Returns the joint targets (N, 12) [rad] of every robot: the rest stance for those
+        reset, the last command for the others (whose state is left as it was).
         """
-        if not 0.0 <= rate < float("inf"):
-            raise ValueError(f"rate must be a finite number >= 0, got {rate!r}")
-        return self._step(residual_m, path_offset_m, path_heading_rad, rate, checked=True)
-
-    def step_unchecked(self, residual_m: np.ndarray | None, path_offset_m: float,
-                       path_heading_rad: float, rate: float = 1.0) -> np.ndarray:
-        """:meth:`step` without input validation in IK and the rate limiter, for callers whose
-        inputs are finite by construction: a (4, 3) float residual of at most metres (the env
-        clips its actions), finite path measurements and a rate >= 0. The same result."""
-        return self._step(residual_m, path_offset_m, path_heading_rad, rate, checked=False)
-
-    def _step(self, residual_m: np.ndarray | None, path_offset_m: float,
-              path_heading_rad: float, rate: float, checked: bool) -> np.ndarray:
-        targets, self.timing = self.scheduler.step(self.control_dt * rate)
+        rows = _rows(mask, self.n)
+        self._t[rows] = 0.0
+        # The timing is a pure function of t: recomputing it leaves the other robots' bits.
+        targets, self.timing = self.scheduler.targets_at(self._t)
         if self.placement is not None:
-            targets[:, 1] += self.placement.update(self.timing, path_offset_m, path_heading_rad)
+            self.placement.reset(mask)
+        self.foot_targets = np.where(rows[:, None, None], targets, self.foot_targets)
+        q, _ = self.kinematics.inverse(targets)
+        self.command = self.limiter.reset(q, rows).reshape(self.n, 12)
+        # New arrays, not writes into the old ones: callers may hold those.
+        self.reachable = self.reachable | rows[:, None]
+        return self.command.copy()
+
+    def step(self, residual_m: ArrayLike | None = None, path_offset_m: ArrayLike = 0.0,
+             path_heading_rad: ArrayLike = 0.0, rate: ArrayLike = 1.0) -> FloatArray:
+        """Advance one control period; returns the joint targets (N, 12) [rad] for the servos.
+
+        Args:
+            residual_m: (N, 4, 3) offsets added to the foot targets [m, hip frames], or None.
+            path_offset_m: (N,) trunk lateral offsets from the path's centre line [m] (gaits
+                on the centre line only; a number serves every robot).
+            path_heading_rad: (N,) trunk headings relative to the path [rad] (likewise).
+            rate: (N,) factors (>= 0) on each robot's gait clock over this period: 0.5 walks
+                the same steps at half the cadence and half the speed, 0 holds the targets.
+
+        Raises:
+            ValueError: an input not finite, of the wrong shape, or a rate < 0 (the pipeline
+                is unchanged then).
+        """
+        offset = _per_robot(path_offset_m, self.n, "path_offset_m")
+        heading = _per_robot(path_heading_rad, self.n, "path_heading_rad")
+        speed = _per_robot(rate, self.n, "rate")
+        if not speed.min() >= 0.0:
+            raise ValueError(f"rate must be >= 0 for every robot, got {rate!r}")
+        residual = None
         if residual_m is not None:
-            targets = targets + residual_m
+            residual = np.asarray(residual_m, dtype=np.float64)
+            if residual.shape != (self.n, 4, 3):
+                raise ValueError(f"residual_m must have shape ({self.n}, 4, 3) (robots, legs "
+                                 f"FR FL BR BL, x y z in hip frames [m]), got {residual.shape}")
+            if not np.isfinite(residual).all():
+                raise ValueError("residual_m must be finite (no NaN or inf)")
+        return self._step(residual, offset, heading, speed)
+
+    def step_unchecked(self, residual_m: np.ndarray | None, path_offset_m: Any,
+                       path_heading_rad: Any, rate: Any = 1.0) -> FloatArray:
+        """:meth:`step` without its input checks, for inputs already of the right shapes
+        ((N, 4, 3) or None, three (N,) float arrays) and finite, rates >= 0; the same result."""
+        return self._step(residual_m, np.broadcast_to(path_offset_m, (self.n,)),
+                          np.broadcast_to(path_heading_rad, (self.n,)),
+                          np.broadcast_to(rate, (self.n,)))
+
+    def _step(self, residual: FloatArray | None, offset: FloatArray, heading: FloatArray,
+              rate: FloatArray) -> FloatArray:
+        self._t += self.control_dt * rate
+        # The inputs were checked at the edge: the inner functions of each part from here.
+        targets, self.timing = self.scheduler._targets(self._t)
+        if self.placement is not None:
+            targets[:, :, 1] += self.placement.update(self.timing, offset, heading)
+        if residual is not None:
+            targets += residual
         self.foot_targets = targets
-        if checked:
-            q, self.reachable = self.kinematics.inverse(targets)
-            self.command = self.limiter(q).ravel()
-        else:
-            q, self.reachable = self.kinematics.inverse_unchecked(targets)
-            self.command = self.limiter.limit_unchecked(q).ravel()
+        q, self.reachable = self.kinematics.inverse(targets)
+        self.command = self.limiter._limit(q).reshape(self.n, 12)
         return self.command.copy()
 
     @property
-    def stance(self) -> np.ndarray:
-        """(4,) scheduled stance flags of the current tick."""
-        return np.asarray(self.timing.stance)
+    def stance(self) -> BoolArray:
+        """(N, 4) scheduled stance flags of the current tick (read-only)."""
+        return self.timing.stance
 
     @property
-    def phase(self) -> float:
-        return float(self.timing.phase)
+    def phase(self) -> FloatArray:
+        """(N,) gait phase in [0, 1) of the current tick."""
+        return self.timing.phase
 
     @property
-    def done(self) -> bool:
-        return bool(self.timing.done)
+    def done(self) -> BoolArray:
+        """(N,) True where the schedule is over (targets held at the rest stance)."""
+        return self.timing.done
 
     def __repr__(self) -> str:
-        return f"LegPipeline(t={self.timing.t:.3f} s, dt={self.control_dt} s)"
+        return f"LegPipeline(n={self.n}, dt={self.control_dt} s)"
 
 
-__all__ = ["LegPipeline", "GaitTiming", "leg_kinematics", "neutral_stance", "cycles_for"]
+def _robot_count(n: Any) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n (number of robots) must be an int >= 1, got {n!r}")
+    return int(n)
+
+
+def _rows(mask: ArrayLike | None, n: int) -> BoolArray:
+    """(n,) bool rows to reset: all for None."""
+    if mask is None:
+        return np.ones(n, dtype=bool)
+    rows = np.asarray(mask)
+    if rows.shape != (n,) or rows.dtype != np.bool_:
+        raise ValueError(f"mask must be a bool array of shape ({n},) (True: reset that robot), "
+                         f"got {rows.dtype} {rows.shape}")
+    return rows
+
+
+def _per_robot(value: ArrayLike, n: int, name: str) -> FloatArray:
+    """A finite (n,) float array from a number or an (n,) array."""
+    if isinstance(value, (float, int)) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+        return np.full(n, float(value))
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or an ({n},) array, got {value!r}") from None
+    if arr.shape != (n,):
+        if arr.ndim != 0:
+            raise ValueError(f"{name} must be a number or an ({n},) array, got {arr.shape}")
+        arr = np.full(n, arr)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return arr
+
+
+__all__ = ["LegPipeline", "PathPlacement", "GaitTiming", "leg_kinematics", "neutral_stance",
+           "cycles_for"]

@@ -1,6 +1,8 @@
 """Gait scheduler: turns a gait table or a block sequence into foot targets over time.
 
-This module owns ``GaitScheduler`` and its per-tick output ``GaitTiming``.
+This module owns ``GaitScheduler`` and its per-tick output ``GaitTiming``. Queries take one
+time or an (N,) array of times, one per robot (each robot on its own clock): targets (N, 4, 3),
+timing of (N,) arrays. A robot's result is the same to the bit whatever the batch.
 
 Timeline (t in seconds since ``reset``)::
 
@@ -33,9 +35,9 @@ both ends), so no foot slides sideways while it is on the ground.
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from collections.abc import Callable
 from math import isfinite
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,6 +56,7 @@ from husky_gym.locomotion.gaits import (
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
 
 HALF_STEP_DEGREE = 7
 """Degree of the half-step curves: value, velocity and acceleration fixed at both ends."""
@@ -63,7 +66,7 @@ _LIFT_TOL_M = 1e-12  # forward motion / height above which a half-step foot is l
 
 
 class GaitTiming(NamedTuple):
-    """Where the schedule is at time t.
+    """Where the schedule is at time t, for one robot (scalars) or N robots ((N,) arrays).
 
     Attributes:
         t: time since reset [s].
@@ -74,17 +77,20 @@ class GaitTiming(NamedTuple):
         s: curve parameter within the segment, in [0, 1].
         phase: gait phase in [0, 1); a uniform clock of period ``period_s`` that is 0 at the
             start of every pass (it also runs through the half steps, so sin/cos of it is smooth).
-        stance: (4,) per-foot stance flags (FR, FL, BR, BL), read-only.
+        stance: (4,) or (N, 4) per-foot stance flags (FR, FL, BR, BL), read-only.
         done: True once the end half step is over.
+
+    ``targets_at(t)`` with a float t gives Python scalars (int segment and block, bool done);
+    with an (N,) array, (N,) arrays of float64, intp and bool.
     """
 
-    t: float
-    segment: int
-    block: int
-    s: float
-    phase: float
+    t: Any
+    segment: Any
+    block: Any
+    s: Any
+    phase: Any
     stance: BoolArray
-    done: bool
+    done: Any
 
 
 def _as_neutral(neutral_m: ArrayLike) -> FloatArray:
@@ -120,6 +126,16 @@ def _non_negative(name: str, value: float) -> float:
 def _smoothstep(x: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Quintic 0 -> 1 on [0, 1] with zero slope and curvature at both ends, and its slope."""
     return x**3 * (10.0 - 15.0 * x + 6.0 * x * x), 30.0 * x * x * (1.0 - x) ** 2
+
+
+def _first_time(reached: Callable[[float], bool], guess: float) -> float:
+    """The smallest float t with reached(t), for a test that is monotone in t, near guess."""
+    t = guess
+    while not reached(t):
+        t = float(np.nextafter(t, np.inf))
+    while reached(float(np.nextafter(t, -np.inf))):
+        t = float(np.nextafter(t, -np.inf))
+    return t
 
 
 def centre_line_neutral(
@@ -170,7 +186,9 @@ class GaitScheduler:
         GaitScheduler(gait("trot"), neutral_m, cycles=10)
 
     or from an explicit sequence with ``from_sequence`` / ``from_blocks``. Then call ``reset()``
-    and ``step(dt)`` per control tick, or query ``targets_at(t)`` / ``velocities_at(t)``.
+    and ``step(dt)`` per control tick (one clock), or query ``targets_at(t)`` /
+    ``velocities_at(t)`` with a time or an (N,) array of times (N robots' clocks, as the leg
+    pipeline does).
     """
 
     def __init__(
@@ -320,22 +338,25 @@ class GaitScheduler:
             (p_last, v_last, a_last), (neutral, zero, zero), half, neutral, lift, swing_out
         )
 
-        # Pieces: 0 = start half step, 1..k = the blocks of one pass, k+1 = end half step.
+        # Pieces: 0 = start half step, 1..k = the blocks of one pass, k+1 = end half step,
+        # k+2 = done (the rest stance as a constant, so every tick is one table lookup).
         width = max(n, HALF_STEP_DEGREE + 1)
         pieces = [start_pts] + [cycle[b] for b in range(k)] + [end_pts]
         piece_s = np.concatenate([[half], durations, [half]])
-        pos = np.zeros((k + 2, 3 * N_LEGS, width))
-        vel = np.zeros((k + 2, 3 * N_LEGS, width))
+        pos = np.zeros((k + 3, 3 * N_LEGS, width))
+        vel = np.zeros((k + 3, 3 * N_LEGS, width))
         for i, pts in enumerate(pieces):
             coef = bezier.power_coefficients(pts.reshape(3 * N_LEGS, -1))
             m = coef.shape[-1]
             pos[i, :, :m] = coef
             # d/dt of sum c_j s^j with s = (t - t0) / D is sum j c_j s^(j-1) / D.
             vel[i, :, : m - 1] = coef[:, 1:] * np.arange(1, m) / piece_s[i]
+        pos[k + 2, :, 0] = rest.ravel()
         contact = np.concatenate(
             [start_contact[None], sequence.contact, end_contact[None], np.ones((1, N_LEGS), bool)]
         )
-        contact.flags.writeable = False
+        for table in (pos, vel, contact):
+            table.flags.writeable = False
         rest.flags.writeable = False
 
         self._sequence = sequence
@@ -344,13 +365,27 @@ class GaitScheduler:
         self._k = k
         self._repeats = sequence.repeats
         self._period = sequence.period_s
-        self._block_starts = [0.0, *np.cumsum(durations)[:-1].tolist()]
-        self._durations = [float(d) for d in durations]
+        self._block_starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+        self._later_block_starts = self._block_starts[1:]
+        self._durations = np.array(durations, dtype=np.float64)
         self._walk_s = self._repeats * self._period
         self._duration = 2.0 * half + self._walk_s
         self._pos = pos
         self._vel = vel
-        self._contact = [contact[i] for i in range(k + 3)]
+        self._contact = contact  # (k + 3, 4), indexed by piece
+        # Piece and segment of each part of the schedule (start, gait, end, done); the gait's
+        # entries are placeholders, filled per robot from its block and cycle.
+        end_segment = 1 + self._repeats * k
+        self._part_piece = np.array([0, 0, k + 1, k + 2], dtype=np.intp)
+        self._part_segment = np.array([0, 0, end_segment, end_segment + 1], dtype=np.intp)
+        # First times [s] of the gait, the end half step and done, exactly as the tests
+        # t - half >= walk and (t - half) - walk >= half decide them in floating point, so
+        # that one search finds a robot's part of the schedule.
+        self._part_starts = np.array([
+            half,
+            _first_time(lambda t: t - half >= self._walk_s, half + self._walk_s),
+            _first_time(lambda t: (t - half) - self._walk_s >= half, self._duration),
+        ])
         self._width = width
         self._t = 0.0
         # Lateral blend from rest onto the centre line: (4,) shift and each foot's first and last
@@ -361,6 +396,9 @@ class GaitScheduler:
             # Between these times every foot is on the line: no blend to compute.
             self._all_on_line = (float(self._line_windows[:, 1].max()),
                                  float(self._line_windows[:, 2].min()))
+            # Searched like _part_starts: index 1 is the closed interval of _all_on_line.
+            lo, hi = self._all_on_line
+            self._on_line_starts = np.array([lo, np.nextafter(hi, np.inf)])
             # Both ramps of every foot side by side, so a tick's weight takes one pass.
             w = self._line_windows
             self._ramp_start = np.concatenate([w[:, 0], w[:, 2]])
@@ -393,12 +431,10 @@ class GaitScheduler:
             return self._k + 1
         return 1 + (segment - 1) % self._k
 
-    def _on_line(self, t: float) -> bool:
-        return self._all_on_line[0] <= t <= self._all_on_line[1]
-
-    def _line_blend(self, t: float) -> tuple[FloatArray, FloatArray]:
-        """(4,) weight of the rest-y shift at t and its time derivative [1/s]."""
+    def _line_blend(self, t: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """(..., 4) weight of the rest-y shift at times t (...) [s] and its rate [1/s]."""
         w = self._line_windows
+        t = np.asarray(t, dtype=np.float64)[..., None]
         into = np.clip((t - w[:, 0]) / (w[:, 1] - w[:, 0]), 0.0, 1.0)
         back = np.clip((t - w[:, 2]) / (w[:, 3] - w[:, 2]), 0.0, 1.0)
         on_line, d_on = _smoothstep(into)
@@ -407,11 +443,21 @@ class GaitScheduler:
         rate = -d_on / (w[:, 1] - w[:, 0]) + d_off / (w[:, 3] - w[:, 2])
         return weight, rate
 
-    def _line_weight(self, t: float) -> FloatArray:
+    def _line_weight(self, t: ArrayLike) -> FloatArray:
         """``_line_blend(t)[0]`` alone, both ramps in one array: what a tick's targets need."""
+        t = np.asarray(t, dtype=np.float64)[..., None]
         x = np.minimum(np.maximum((t - self._ramp_start) / self._ramp_length, 0.0), 1.0)
         ramp = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
-        return 1.0 - ramp[:N_LEGS] + ramp[N_LEGS:]
+        return 1.0 - ramp[..., :N_LEGS] + ramp[..., N_LEGS:]
+
+    def _off_line(self, t: FloatArray, done: BoolArray) -> BoolArray | None:
+        """(N,) robots whose feet are not all on the centre line (and not done) at t, or None
+        when there are none."""
+        off = self._on_line_starts.searchsorted(t, "right") != 1
+        if not off.any():
+            return None
+        off &= ~done
+        return off
 
     # ----------------------------------------------------------------------------------------
     @property
@@ -471,56 +517,113 @@ class GaitScheduler:
         self._t += dt
         return self.targets_at(self._t)
 
-    def _locate(self, t: float) -> tuple[int, int, int, float]:
-        """(piece, segment, block, s) at time t; piece indexes the coefficient tables."""
-        if not 0.0 <= t < float("inf"):
-            raise ValueError(f"t must be a finite number >= 0 s, got {t!r}")
-        half = self._half
-        if t < half:
-            return 0, 0, -1, t / half
-        tau = t - half
-        if tau < self._walk_s:
-            cycle = min(int(tau // self._period), self._repeats - 1)
-            local = tau - cycle * self._period
-            block = min(max(bisect_right(self._block_starts, local) - 1, 0), self._k - 1)
-            s = (local - self._block_starts[block]) / self._durations[block]
-            s = min(max(s, 0.0), 1.0)
-            return 1 + block, 1 + cycle * self._k + block, block, s
-        tau -= self._walk_s
-        end_segment = 1 + self._repeats * self._k
-        if tau < half:
-            return self._k + 1, end_segment, -1, tau / half
-        return self._k + 2, end_segment + 1, -1, 1.0
+    @staticmethod
+    def _times(t: ArrayLike) -> tuple[FloatArray, bool]:
+        """t as an (N,) float array [s], and whether it came as a single number; validated."""
+        try:
+            arr = np.asarray(t, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"t must be a number or an (N,) array of times [s], got {t!r}"
+            ) from None
+        if arr.ndim == 0:
+            if not 0.0 <= float(arr) < float("inf"):
+                raise ValueError(f"t must be a finite number >= 0 s, got {t!r}")
+            return arr.reshape(1), True
+        if arr.ndim != 1:
+            raise ValueError(f"t must be a number or an (N,) array of times [s], got {arr.shape}")
+        if arr.size and not (arr.min() >= 0.0 and arr.max() < float("inf")):
+            raise ValueError("t must be finite times >= 0 s (got NaN, inf or a negative time)")
+        return arr, False
 
-    def _powers(self, s: float) -> FloatArray:
-        pw = [1.0] * self._width
-        for j in range(1, self._width):
-            pw[j] = pw[j - 1] * s
-        return np.array(pw)
+    def _locate(self, t: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray,
+                                              FloatArray]:
+        """(piece, segment, block, s, t - half_step_s), each (N,), at times t (N,) >= 0 [s].
 
-    def _timing(self, t: float, piece: int, segment: int, block: int, s: float) -> GaitTiming:
-        phase = ((t - self._half) / self._period) % 1.0
-        if phase >= 1.0:  # x % 1.0 rounds to 1.0 for tiny negative x
-            phase = 0.0
-        return GaitTiming(t, segment, block, s, phase, self._contact[piece], piece == self._k + 2)
+        piece indexes the coefficient tables. The arithmetic per robot is that of a scalar
+        schedule (time within the pass, then within the block), so a robot's result does not
+        depend on the others.
+        """
+        tau = t - self._half
+        # 0 start half step, 1 gait, 2 end half step, 3 done.
+        part = self._part_starts.searchsorted(t, "right")
+        # Outside the gait (negative cycles, say) the values below are replaced at the end.
+        cycle = np.floor_divide(tau, self._period)
+        np.minimum(cycle, self._repeats - 1, out=cycle)
+        local = tau - cycle * self._period
+        # The last block starting at or before local (block 0 for local < 0).
+        block = self._later_block_starts.searchsorted(local, "right")
+        s = (local - self._block_starts.take(block)) / self._durations.take(block)
+        np.minimum(np.maximum(s, 0.0, out=s), 1.0, out=s)
+        piece = block + 1
+        segment = cycle.astype(np.intp)
+        segment *= self._k
+        segment += piece
+        walking = part == 1
+        if walking.all():
+            return piece, segment, block, s, tau
+        s = np.where(walking, s, np.where(part == 0, t, tau - self._walk_s) / self._half)
+        s[part == 3] = 1.0
+        piece = np.where(walking, piece, self._part_piece.take(part))
+        segment = np.where(walking, segment, self._part_segment.take(part))
+        return piece, segment, np.where(walking, block, -1), s, tau
 
-    def targets_at(self, t: float) -> tuple[FloatArray, GaitTiming]:
-        """Foot targets (4, 3) in hip frames [m] and timing at time t [s] >= 0 (pure)."""
-        piece, segment, block, s = self._locate(t)
-        timing = self._timing(t, piece, segment, block, s)
-        if piece == self._k + 2:
-            return self._neutral.copy(), timing
-        targets = (self._pos[piece] @ self._powers(s)).reshape(N_LEGS, 3)
-        if self._line_shift is not None and not self._on_line(t):
-            targets[:, 1] += self._line_shift * self._line_weight(t)
-        return targets, timing
+    def _powers(self, s: FloatArray) -> FloatArray:
+        """(N, width) powers s^0 .. s^(width-1), each the product of the one before and s."""
+        pw = np.empty((s.shape[0], self._width))
+        pw[:, 0] = 1.0
+        pw[:, 1:] = s[:, None]
+        return np.multiply.accumulate(pw, axis=1, out=pw)
 
-    def velocities_at(self, t: float) -> FloatArray:
-        """Foot velocities (4, 3) in hip frames [m/s] at time t [s] >= 0 (zero once done)."""
-        piece, _, _, s = self._locate(t)
-        if piece == self._k + 2:
-            return np.zeros((N_LEGS, 3))
-        velocities = (self._vel[piece] @ self._powers(s)).reshape(N_LEGS, 3)
-        if self._line_shift is not None and not self._on_line(t):
-            velocities[:, 1] += self._line_shift * self._line_blend(t)[1]
-        return velocities
+    @staticmethod
+    def _polynomial(table: FloatArray, piece: IntArray, pw: FloatArray) -> FloatArray:
+        """(N, 4, 3) of each robot's (12, width) coefficients times its powers.
+
+        A stacked matmul runs one (12, width) x (width,) product per robot, of the same shape
+        whatever N, so a robot's bits do not depend on the batch.
+        """
+        return np.matmul(table.take(piece, axis=0), pw[:, :, None]).reshape(-1, N_LEGS, 3)
+
+    def _targets(self, t: FloatArray) -> tuple[FloatArray, GaitTiming]:
+        """Targets (N, 4, 3) [m] and timing of (N,) arrays at valid times t (N,) [s]."""
+        piece, segment, block, s, tau = self._locate(t)
+        targets = self._polynomial(self._pos, piece, self._powers(s))
+        done = piece == self._k + 2
+        if self._line_shift is not None:
+            off = self._off_line(t, done)
+            if off is not None:
+                targets[off, :, 1] += self._line_shift * self._line_weight(t[off])
+        phase = tau / self._period % 1.0
+        phase[phase >= 1.0] = 0.0  # x % 1.0 rounds to 1.0 for tiny negative x
+        stance = self._contact.take(piece, axis=0)
+        stance.flags.writeable = False
+        return targets, GaitTiming(t.copy(), segment, block, s, phase, stance, done)
+
+    def targets_at(self, t: ArrayLike) -> tuple[FloatArray, GaitTiming]:
+        """Foot targets in hip frames [m] and timing at time t [s] >= 0 (pure).
+
+        t is a number (targets (4, 3), timing of scalars) or an (N,) array, one time per robot
+        (targets (N, 4, 3), timing of (N,) arrays, stance (N, 4)).
+        """
+        times, single = self._times(t)
+        targets, timing = self._targets(times)
+        if not single:
+            return targets, timing
+        return targets[0], GaitTiming(
+            float(timing.t[0]), int(timing.segment[0]), int(timing.block[0]),
+            float(timing.s[0]), float(timing.phase[0]), timing.stance[0], bool(timing.done[0]),
+        )
+
+    def velocities_at(self, t: ArrayLike) -> FloatArray:
+        """Foot velocities in hip frames [m/s] at time t [s] >= 0 (zero once done).
+
+        (4, 3) for a number t, (N, 4, 3) for an (N,) array of times.
+        """
+        times, single = self._times(t)
+        piece, _, _, s, _ = self._locate(times)
+        velocities = self._polynomial(self._vel, piece, self._powers(s))
+        if self._line_shift is not None:
+            off = self._off_line(times, piece == self._k + 2)
+            if off is not None:
+                velocities[off, :, 1] += self._line_shift * self._line_blend(times[off])[1]
+        return velocities[0] if single else velocities

@@ -59,11 +59,11 @@ class WalkLog:
 def _mid_stance(pipeline: LegPipeline) -> np.ndarray:
     """(4,) feet well inside their scheduled stance in the gait (half steps excluded)."""
     table = pipeline.scheduler.table
-    if table is None or pipeline.timing.block < 0:
+    if table is None or pipeline.timing.block[0] < 0:
         return np.zeros(4, dtype=bool)
-    since_touchdown = (pipeline.phase - np.asarray(table.phase) - (1 - table.duty)) % 1.0
+    since_touchdown = (pipeline.phase[0] - np.asarray(table.phase) - (1 - table.duty)) % 1.0
     frac = since_touchdown / table.duty
-    return pipeline.stance & (frac > _MID_STANCE[0]) & (frac < _MID_STANCE[1])
+    return pipeline.stance[0] & (frac > _MID_STANCE[0]) & (frac < _MID_STANCE[1])
 
 
 def _failure(sim: HuskySim, scene: SceneParams) -> str | None:
@@ -99,7 +99,7 @@ def walk(scene: str = "flat", thrust: str = "pid", seconds: float = 10.0,
     sim.reset()
     frame_skip = int(round(CONTROL_DT_S / sim.timestep))
     pipeline = LegPipeline(table, robot, CONTROL_DT_S, seconds)
-    sim.set_joint_targets(pipeline.reset())
+    sim.set_joint_targets(pipeline.reset()[0])
     pid = RollPID(RollPIDGains(), robot.thruster.max_thrust_n, CONTROL_DT_S)
     log = WalkLog()
     x0 = sim.trunk_position()[0]
@@ -108,13 +108,13 @@ def walk(scene: str = "flat", thrust: str = "pid", seconds: float = 10.0,
     for tick in range(int(round(seconds / CONTROL_DT_S))):
         # The beam runs along world x through y = 0: the path frame is the world frame.
         sim.set_joint_targets(pipeline.step(path_offset_m=sim.trunk_position()[1],
-                                            path_heading_rad=sim.trunk_rpy()[2]))
+                                            path_heading_rad=sim.trunk_rpy()[2])[0])
         feet = sim.foot_positions_world()
-        stance = pipeline.stance
+        stance = pipeline.stance[0]
         support = feet[stance].mean(axis=0) if stance.any() else feet.mean(axis=0)
         error = inverted_pendulum_roll(sim.com_position(), support)
         if thrust == "pid":
-            sim.set_thrust(pid(error, sim.trunk_angvel_body()[0]))
+            sim.set_thrust(pid.command(error, sim.trunk_angvel_body()[0])[0])
         for _ in range(frame_skip):
             sim.step()
             self_contacts = max(self_contacts, sim.self_contact_count())

@@ -304,3 +304,27 @@ def test_defaults_and_immutability() -> None:
 def test_invalid_construction_names_parameter(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         LegKinematics(**kwargs)
+
+
+# ---------------------------------------------------------------- batches of robots
+
+
+@pytest.mark.parametrize("leg", [LEG, ODD_LEG], ids=["default", "odd"])
+@pytest.mark.parametrize("n", [1, 3, 64])
+def test_ik_of_a_batch_is_the_ik_of_each_robot_to_the_bit(leg: LegKinematics, n: int) -> None:
+    rng = np.random.default_rng(n)
+    p = leg.forward(rng.uniform(leg.joint_lower, leg.joint_upper, (n, 4, 3)))
+    # Nudge some targets off the workspace and throw some far: the projection branch.
+    p += rng.normal(0.0, 0.02, p.shape) * (rng.random((n, 4, 1)) < 0.5)
+    p[rng.random((n, 4)) < 0.2] *= 3.0
+    q, ok = leg.inverse(p)
+    assert q.shape == (n, 4, 3) and ok.shape == (n, 4)
+    assert 0 < ok.sum() < ok.size or n == 1
+    for k in range(n):
+        q_one, ok_one = leg.inverse(p[k : k + 1])
+        assert np.array_equal(q_one[0], q[k]) and np.array_equal(ok_one[0], ok[k])
+        q_legs, ok_legs = leg.inverse(p[k])
+        assert np.array_equal(q_legs, q[k]) and np.array_equal(ok_legs, ok[k])
+        for i in range(4):
+            q_foot, ok_foot = leg.inverse(p[k, i])
+            assert np.array_equal(q_foot, q[k, i]) and bool(ok_foot) == ok[k, i]

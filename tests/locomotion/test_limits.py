@@ -156,3 +156,57 @@ def test_rate_limiter_call_errors() -> None:
         rate_limit([0.0], [0.0], max_rate=1.0, dt=0.0)
     with pytest.raises(ValueError, match="q_prev"):
         rate_limit([0.0], [0.0, 1.0], max_rate=1.0, dt=0.1)
+
+
+# -- batches of robots ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("shape", [(5, 4, 3), (5, 12)])
+def test_masked_reset_restarts_some_robots_and_leaves_the_others(shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(4)
+    limiter = RateLimiter(dt=0.01)  # (3,) ranges and one rate: they serve (N, 12) too
+    bent = np.tile([0.0, 0.0, 1.0], (5, 4)).reshape(shape)  # knees at 1 rad
+    start = limiter.reset(bent + rng.uniform(-0.3, 0.3, shape))
+    for _ in range(5):
+        cmd = limiter(start + rng.normal(0.0, 1.0, shape))
+    mask = np.array([True, False, True, False, False])
+    q0 = np.full(shape, np.nan)  # rows not reset are not read
+    q0[mask] = 5.0  # beyond every upper limit: the reset saturates
+    out = limiter.reset(q0, mask)
+    np.testing.assert_array_equal(out[~mask], cmd[~mask])
+    hi = np.broadcast_to(HI, (5, 4, 3)).reshape(shape)
+    np.testing.assert_array_equal(out[mask], hi[mask])
+    np.testing.assert_array_equal(limiter.last_command, out)
+    # The next command moves from there, per robot.
+    target = rng.normal(0.0, 1.0, shape)
+    step = np.broadcast_to(limiter.max_step, shape)
+    expected = np.clip(np.clip(target, out - step, out + step), np.broadcast_to(LO, (5, 4, 3))
+                       .reshape(shape), hi)
+    np.testing.assert_array_equal(limiter(target), expected)
+
+
+def test_a_batch_is_limited_robot_by_robot() -> None:
+    rng = np.random.default_rng(5)
+    batch = RateLimiter(dt=0.01, q0=np.zeros((8, 12)))
+    singles = [RateLimiter(dt=0.01, q0=np.zeros((1, 12))) for _ in range(8)]
+    for _ in range(20):
+        target = rng.normal(0.0, 1.0, (8, 12))
+        out = batch(target)
+        for k, single in enumerate(singles):
+            np.testing.assert_array_equal(single(target[k : k + 1])[0], out[k])
+
+
+def test_masked_reset_errors() -> None:
+    limiter = RateLimiter(dt=0.01)
+    with pytest.raises(ValueError, match="earlier reset"):
+        limiter.reset(np.zeros((2, 12)), np.array([True, False]))
+    limiter.reset(np.zeros((2, 12)))
+    with pytest.raises(ValueError, match="mask"):
+        limiter.reset(np.zeros((2, 12)), np.array([1, 0]))
+    with pytest.raises(ValueError, match="mask"):
+        limiter.reset(np.zeros((2, 12)), np.array([True]))
+    with pytest.raises(ValueError, match="joint shape"):
+        limiter.reset(np.zeros((2, 4, 3)), np.array([True, False]))
+    with pytest.raises(ValueError, match="q0"):
+        limiter.reset(np.full((2, 12), np.nan), np.array([True, False]))
+    with pytest.raises(ValueError, match="max_rate"):
+        RateLimiter(dt=0.01, max_rate=[1.0, 2.0]).reset(np.zeros((2, 12)))

@@ -239,3 +239,70 @@ def test_validation_errors_name_the_parameter() -> None:
         GaitScheduler.from_blocks(blocks, [0.5], 1, NEUTRAL)
     with pytest.raises(ValueError, match="blocks_m"):
         GaitScheduler.from_blocks(np.zeros((13, 8)), [0.5], 1, NEUTRAL)
+
+
+# -- batches of robots ---------------------------------------------------------------------------
+
+def _ulps_around(times: np.ndarray, k: int = 3) -> np.ndarray:
+    """Each time and its k float neighbours either side (the part and block tests flip there)."""
+    out = [np.asarray(times, dtype=float)]
+    up = down = out[0]
+    for _ in range(k):
+        up, down = np.nextafter(up, np.inf), np.nextafter(down, -np.inf)
+        out += [up, down]
+    return np.clip(np.concatenate(out), 0.0, None)
+
+
+def _critical_times(sch: GaitScheduler) -> np.ndarray:
+    times = [sch.boundaries_s(), sch._part_starts, [sch.duration_s, sch.duration_s + 1.0]]
+    if sch._line_shift is not None:
+        times += [sch._line_windows.ravel(), sch._all_on_line]
+    return _ulps_around(np.concatenate(times))
+
+
+@pytest.mark.parametrize("name", sorted(TABLES))
+def test_targets_of_a_batch_are_the_targets_of_each_time(name: str) -> None:
+    sch = _sched(name)
+    rng = np.random.default_rng(3)
+    t = np.concatenate([rng.uniform(0.0, sch.duration_s + 0.5, 400), _critical_times(sch)])
+    targets, timing = sch.targets_at(t)
+    velocities = sch.velocities_at(t)
+    assert targets.shape == velocities.shape == (t.size, 4, 3)
+    assert timing.stance.shape == (t.size, 4) and not timing.stance.flags.writeable
+    for field, dtype in zip(GaitTiming._fields, (float, np.intp, np.intp, float, float, bool,
+                                                  bool), strict=True):
+        assert getattr(timing, field).dtype == dtype, field
+    for k, tk in enumerate(t.tolist()):
+        one, one_timing = sch.targets_at(tk)
+        assert np.array_equal(one, targets[k]) and np.array_equal(sch.velocities_at(tk),
+                                                                  velocities[k])
+        single = sch.targets_at(t[k : k + 1])[0]
+        assert np.array_equal(single[0], targets[k])
+        for field, value in zip(GaitTiming._fields, one_timing, strict=True):
+            assert np.array_equal(value, getattr(timing, field)[k]), (tk, field)
+        assert type(one_timing.segment) is int and type(one_timing.done) is bool
+        assert type(one_timing.phase) is float and one_timing.stance.shape == (4,)
+
+
+@pytest.mark.parametrize("name", sorted(TABLES))
+def test_the_part_search_is_the_scalar_tests(name: str) -> None:
+    sch = _sched(name)
+    t = _critical_times(sch)
+    half, walk = sch.half_step_s, sch.sequence.repeats * sch.period_s
+    part = (t >= half).astype(int) + (t - half >= walk) + ((t - half) - walk >= half)
+    np.testing.assert_array_equal(sch._part_starts.searchsorted(t, "right"), part)
+    if sch._line_shift is not None:
+        lo, hi = sch._all_on_line
+        on = sch._on_line_starts.searchsorted(t, "right") == 1
+        np.testing.assert_array_equal(on, (t >= lo) & (t <= hi))
+
+
+def test_batched_times_are_validated() -> None:
+    sch = _sched("trot")
+    for bad in ([0.1, -0.1], [0.0, np.nan], [np.inf], [[0.1]]):
+        with pytest.raises(ValueError, match="t must"):
+            sch.targets_at(np.array(bad))
+        with pytest.raises(ValueError, match="t must"):
+            sch.velocities_at(np.array(bad))
+    targets, timing = sch.targets_at(np.zeros(0))
+    assert targets.shape == (0, 4, 3) and timing.stance.shape == (0, 4)
