@@ -2,6 +2,9 @@
 """Train PPO or SAC on a Husky environment; see husky_gym/training/trainer.py and the README.
 
     python train.py --algo ppo --env HuskyNarrowPath-v0 --timesteps 100000
+    python train.py --resume runs/ppo/HuskyNarrowPath-v0_1      # continue it as recorded
+
+Ctrl-C saves at the end of the current rollout, prints the resume command and exits with 130.
 """
 
 from husky_gym.training.trainer import main

@@ -5,11 +5,46 @@ A run folder (``runs/<algo>/<env>_<n>/``) holds::
     model.zip, vecnormalize.pkl            the final model and its observation statistics
     best_model.zip, best_vecnormalize.pkl  the best model by periodic evaluation, and its stats
     checkpoints/rl_model_<steps>_steps.zip (+ rl_model_vecnormalize_<steps>_steps.pkl)
-    evaluations.npz                        EvalCallback's results
-    config.yml, args.yml, command.txt      hyperparameters, arguments, the command line
+    evaluations.npz                        every evaluation of the run
+    config.yml, args.yml, command.txt      hyperparameters, arguments, the command lines
     tb/                                    TensorBoard logs (losses, env/* signals)
 
-Ctrl-C saves a checkpoint; ``--resume RUN_OR_CHECKPOINT`` continues the step count from it.
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``),
+so a run killed at any moment leaves each file either old or new. Checkpoints are saved at the
+first rollout boundary at or after every ``--checkpoint-freq`` steps, and at the end; the final
+state is saved as a checkpoint too, then as model.zip. Evaluations happen at multiples of
+``--eval-freq`` steps of the run. An error during training saves nothing new: the run resumes
+from its newest checkpoint, as after a kill.
+
+Ctrl-C stops at the end of the current rollout, saves the state there (a checkpoint and
+model.zip), prints the command that continues the run and exits with status 130; a second
+Ctrl-C stops at once without saving.
+
+Resuming (``train.py --resume RUN``, or ``--resume RUN/checkpoints/<zip>``) restores the run as
+it was recorded: env id, algorithm, seed, hyperparameters, env kwargs and n_envs from its
+config.yml (the resolved hyperparameters, so a custom ``--hyperparams`` file need not be given
+again), evaluation and checkpoint settings from its args.yml, and the total step count from
+config.yml's ``n_timesteps``. It continues from the run's newest state, whichever file holds it
+(the checkpoint with the most steps, or model.zip if that is newer), with the VecNormalize
+statistics saved with that model. The evaluation history is kept up to that step (later
+entries belong to steps that are trained again) and the best model stays the best of the whole
+run. A folder with a config but no saved model yet starts again from step 0 with its config.
+
+Flags given with ``--resume`` must agree with the run: ``--env``, ``--algo``, ``--seed``,
+``--n-envs``, ``--env-kwargs`` (each key), ``--hyperparams`` (the file's entry is compared with
+the run's hyperparameters), ``--eval-freq``, ``--eval-episodes``, ``--checkpoint-freq`` and
+``--run-dir``; one that contradicts the run is an error naming the flag, the run's value and the
+given one. ``--vec-env``, ``--device``, ``--threads``, ``--no-progress-bar`` and ``--verbose``
+do not change the run and may differ. ``--timesteps`` may extend the run to a larger total: the
+new total replaces ``n_timesteps`` in config.yml (the only change config.yml ever sees after the
+run starts; it is printed) and the command line is logged in command.txt. A total below the
+run's recorded one, or below the steps already trained, is an error. A resumed session seeds
+its envs and random generators from the run's seed and the step it resumes from. args.yml is
+written once, when the run starts.
+
+Nothing is written to a run folder before the whole set-up has been checked: hyperparameter
+keys, env kwargs, and on resume the model zip (readable, of the run's algorithm, observation and
+action spaces of the env) and its statistics.
 """
 
 from __future__ import annotations
@@ -19,43 +54,71 @@ import ast
 import dataclasses
 import re
 import shlex
+import signal
 import sys
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from husky_gym.training import hyperparams as hp
+from husky_gym.training import run_state
+from husky_gym.training.run_state import CHECKPOINT_RE, State, vecnormalize_for
 
-CHECKPOINT_RE = re.compile(r"rl_model_(\d+)_steps\.zip$")
+__all__ = ["CHECKPOINT_RE", "TrainArgs", "TrainingInterrupted", "find_checkpoint", "main",
+           "parse_args", "parse_env_kwargs", "train", "vecnormalize_for"]
+
+# The defaults of the arguments a run records; on --resume the run's own values replace them.
+DEFAULTS: dict[str, Any] = {"env": "HuskyNarrowPath-v0", "algo": "ppo", "seed": 0,
+                            "run_dir": "runs", "eval_freq": 20_000, "eval_episodes": 5,
+                            "checkpoint_freq": 50_000}
+# Arguments that do not change what a run computes; they may differ on --resume.
+RUN_INDEPENDENT = ("vec_env", "device", "threads", "progress_bar", "verbose")
+_COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads")
+_EVAL_SEED_OFFSET = 10_000
 
 
 @dataclass
 class TrainArgs:
-    """The command line of train.py; logged as args.yml in the run folder."""
+    """The command line of train.py; logged as args.yml in the run folder.
 
-    env: str = "HuskyNarrowPath-v0"
-    algo: str = "ppo"
+    ``None`` means "not given": a new run takes the default (``DEFAULTS``, or the
+    hyperparameter file for ``timesteps`` and ``n_envs``), a resumed run the value it recorded.
+    """
+
+    env: str | None = None  # default HuskyNarrowPath-v0
+    algo: str | None = None  # default ppo
     timesteps: int | None = None  # total steps; default from the hyperparameter file
     n_envs: int | None = None  # default from the hyperparameter file
     vec_env: str = "dummy"
-    seed: int = 0
+    seed: int | None = None  # default 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     hyperparams: str | None = None  # YAML file; default hyperparams/<algo>.yml
-    run_dir: str = "runs"
+    run_dir: str | None = None  # default runs
     resume: str | None = None
     device: str = "auto"
     # torch's CPU threads. One: on a small machine torch's default (one per core) contends with
     # the env and any process beside it (benchmarks/train_eval_speed.py --threads-only: on 2
     # cores beside a busy process 156 env steps/s with 2 threads against 693 with 1).
     threads: int = 1
-    eval_freq: int = 20_000  # env steps between evaluations
-    eval_episodes: int = 5
-    checkpoint_freq: int = 50_000  # env steps between checkpoints
+    eval_freq: int | None = None  # env steps between evaluations; default 20000
+    eval_episodes: int | None = None  # default 5
+    checkpoint_freq: int | None = None  # env steps between checkpoints; default 50000
     progress_bar: bool = True
     verbose: int = 1
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during training, after the state was saved (``saved``: its model zip, or None
+    when a second Ctrl-C stopped without saving)."""
+
+    def __init__(self, run: Path, num_timesteps: int, saved: Path | None) -> None:
+        super().__init__(f"interrupted at step {num_timesteps}")
+        self.run = run
+        self.num_timesteps = num_timesteps
+        self.saved = saved
 
 
 def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
@@ -72,27 +135,72 @@ def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+_RESUME_HELP = """\
+resuming: train.py --resume RUN continues a run as it was recorded (env, algorithm, seed,
+hyperparameters, env kwargs, n_envs, evaluation and checkpoint settings, total steps), from
+its newest saved state, keeping its evaluation history and best model. Flags given with
+--resume must agree with the run, else it is an error; --vec-env, --device, --threads,
+--no-progress-bar and --verbose may differ, and --timesteps may extend the run to a larger
+total (written to config.yml's n_timesteps and logged in command.txt). Ctrl-C saves at the end
+of the current rollout and exits with status 130 (twice: stop at once, unsaved)."""
+
+
 def parse_args(argv: list[str] | None = None) -> TrainArgs:
-    defaults = TrainArgs()
-    p = argparse.ArgumentParser(prog="train.py", description="Train PPO or SAC on a Husky env.")
-    p.add_argument("--env", default=defaults.env)
-    p.add_argument("--algo", default=defaults.algo, choices=hp.ALGOS)
-    p.add_argument("--timesteps", type=int, default=None, help="total env steps")
-    p.add_argument("--n-envs", type=int, default=None)
-    p.add_argument("--vec-env", default=defaults.vec_env, choices=("dummy", "subproc"))
-    p.add_argument("--seed", type=int, default=defaults.seed)
-    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
-    p.add_argument("--hyperparams", default=None, help="RL Zoo style YAML file")
-    p.add_argument("--run-dir", default=defaults.run_dir)
-    p.add_argument("--resume", default=None, metavar="RUN_OR_CHECKPOINT")
-    p.add_argument("--device", default=defaults.device)
-    p.add_argument("--threads", type=int, default=defaults.threads,
-                   help="torch CPU threads (default 1)")
-    p.add_argument("--eval-freq", type=int, default=defaults.eval_freq)
-    p.add_argument("--eval-episodes", type=int, default=defaults.eval_episodes)
-    p.add_argument("--checkpoint-freq", type=int, default=defaults.checkpoint_freq)
+    d = DEFAULTS
+    p = argparse.ArgumentParser(prog="train.py", description="Train PPO or SAC on a Husky env.",
+                                epilog=_RESUME_HELP,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default=None,
+                   help=f"env id (default {d['env']}; on --resume the run's)")
+    p.add_argument("--algo", default=None, choices=hp.ALGOS,
+                   help=f"default {d['algo']}; on --resume the run's")
+    p.add_argument("--timesteps", type=_count, default=None,
+                   help="total env steps (default: the hyperparameter file's n_timesteps; "
+                        "on --resume the run's; a larger value extends it)")
+    p.add_argument("--n-envs", type=_count, default=None,
+                   help="default: the hyperparameter file's; on --resume the run's")
+    p.add_argument("--vec-env", default="dummy", choices=("dummy", "subproc"))
+    p.add_argument("--seed", type=_seed, default=None,
+                   help=f"default {d['seed']}; on --resume the run's")
+    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="env keyword arguments, Python literals, over the file's env_kwargs")
+    p.add_argument("--hyperparams", default=None,
+                   help="RL Zoo style YAML file (default hyperparams/<algo>.yml; on --resume "
+                        "the run's config.yml)")
+    p.add_argument("--run-dir", default=None,
+                   help=f"folder of the run folders (default {d['run_dir']})")
+    p.add_argument("--resume", default=None, metavar="RUN_OR_CHECKPOINT",
+                   help="continue a run folder (from its newest state) or a model zip of it")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--threads", type=_count, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--eval-freq", type=_count, default=None,
+                   help=f"env steps between evaluations (default {d['eval_freq']})")
+    p.add_argument("--eval-episodes", type=_count, default=None,
+                   help=f"episodes per evaluation (default {d['eval_episodes']})")
+    p.add_argument("--checkpoint-freq", type=_count, default=None,
+                   help=f"env steps between checkpoints (default {d['checkpoint_freq']})")
     p.add_argument("--no-progress-bar", action="store_true")
-    p.add_argument("--verbose", type=int, default=defaults.verbose)
+    p.add_argument("--verbose", type=int, default=1)
     a = p.parse_args(argv)
     try:
         env_kwargs = parse_env_kwargs(a.env_kwargs)
@@ -107,12 +215,7 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
 
 
 def algo_class(name: str) -> type:
-    from stable_baselines3 import PPO, SAC
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if name not in classes:
-        raise ValueError(f"algo must be one of {tuple(classes)}, got {name!r}")
-    return classes[name]
+    return hp.algo_class(name)
 
 
 def new_run_folder(root: Path, algo: str, env_id: str) -> Path:
@@ -131,167 +234,592 @@ def new_run_folder(root: Path, algo: str, env_id: str) -> Path:
 
 
 def find_checkpoint(path: Path) -> tuple[Path, Path, Path | None]:
-    """(run folder, model zip, its VecNormalize file or None) for a run folder or a zip."""
+    """(run folder, model zip, its VecNormalize file or None) for a run folder (its newest
+    saved state: the checkpoint with the most steps, or model.zip if that is newer) or a zip."""
     path = Path(path)
     if path.is_dir():
-        ckpts = sorted(((int(m.group(1)), p) for p in (path / "checkpoints").glob("*.zip")
-                        if (m := CHECKPOINT_RE.search(p.name))), key=lambda t: t[0])
-        if ckpts:
-            model = ckpts[-1][1]
-        elif (path / "model.zip").is_file():
-            model = path / "model.zip"
-        else:
-            raise ValueError(f"--resume: {path} has no checkpoints/ and no model.zip")
-        run = path
-    elif path.suffix == ".zip" and path.is_file():
-        model = path
-        run = path.parent.parent if path.parent.name == "checkpoints" else path.parent
+        normalizes = _run_normalizes(path)
+        state, _ = run_state.newest_state(path, normalizes)
+        if state is None:
+            raise ValueError(f"--resume: {path} holds no saved model yet (no checkpoints/ and "
+                             "no model.zip)")
+        return path, state.model, state.stats
+    if path.suffix == ".zip" and path.is_file():
+        return run_state.run_folder_of(path), path, vecnormalize_for(path)
+    raise ValueError(f"--resume must be a run folder or a model .zip, got {path}")
+
+
+def _run_normalizes(run: Path) -> bool:
+    """Whether the run normalises observations: its config.yml, else any statistics file."""
+    config = run / "config.yml"
+    if config.is_file():
+        try:
+            return (yaml.safe_load(config.read_text()) or {}).get("normalize") is not None
+        except yaml.YAMLError:
+            pass
+    return any(run.glob("*vecnormalize*.pkl")) or any(run.glob("checkpoints/*.pkl"))
+
+
+# ------------------------------------------------------------------------ planning
+
+
+@dataclass
+class _Plan:
+    """What a training session does, decided before anything is written."""
+
+    args: TrainArgs  # every recorded argument filled in
+    params: hp.Hyperparams
+    config: dict[str, Any]  # as config.yml holds it
+    total: int
+    run: Path | None = None  # None: a new run folder is made
+    state: State | None = None
+    history: run_state.EvalHistory = field(default_factory=run_state.EvalHistory)
+    history_dropped: int = 0
+    extend_from: int | None = None
+    orphans: list[Path] = field(default_factory=list)  # checkpoint files without their pair
+    skipped: list[Path] = field(default_factory=list)  # newer models without their statistics
+
+
+def _check_counts(args: TrainArgs) -> None:
+    for name in _COUNTS:
+        value = getattr(args, name)
+        if value is None and name != "threads":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be an integer >= 1, "
+                             f"got {value!r}")
+    if args.seed is not None and (isinstance(args.seed, bool) or not isinstance(args.seed, int)
+                                  or args.seed < 0):
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
+    if args.vec_env not in ("dummy", "subproc"):
+        raise ValueError(f"--vec-env must be 'dummy' or 'subproc', got {args.vec_env!r}")
+    if args.algo is not None and args.algo not in hp.ALGOS:
+        raise ValueError(f"--algo must be one of {hp.ALGOS}, got {args.algo!r}")
+
+
+def _check_env_id(env_id: str) -> None:
+    import gymnasium as gym
+
+    import husky_gym  # noqa: F401  (registers the ids)
+
+    if env_id not in gym.registry:
+        raise ValueError(f"unknown env id {env_id!r}; Husky ids: "
+                         f"{sorted(k for k in gym.registry if k.startswith('Husky'))}")
+
+
+def _round_trip(config: dict[str, Any]) -> dict[str, Any]:
+    """The config as config.yml will hold it (tuples as lists, numpy scalars as numbers)."""
+    return yaml.safe_load(yaml.safe_dump(_plain(config), sort_keys=False))
+
+
+def _plan_new(args: TrainArgs) -> _Plan:
+    resolved = dataclasses.replace(args, **{k: v for k, v in DEFAULTS.items()
+                                            if getattr(args, k) is None})
+    _check_env_id(resolved.env)
+    hp_path = Path(resolved.hyperparams) if resolved.hyperparams else None
+    params = hp.load(resolved.algo, resolved.env, hp_path)
+    config = {**dataclasses.asdict(params),
+              "env_kwargs": {**params.env_kwargs, **resolved.env_kwargs},
+              "n_envs": resolved.n_envs or params.n_envs,
+              "n_timesteps": resolved.timesteps or params.n_timesteps}
+    config = _round_trip(config)
+    params = hp.Hyperparams.from_config(config, "config")
+    return _Plan(args=resolved, params=params, config=config, total=params.n_timesteps)
+
+
+def _read_yaml(path: Path, what: str) -> dict[str, Any]:
+    if not path.is_file():
+        raise ValueError(f"--resume: {path.parent} has no {path.name}; it is not a run folder "
+                         f"train.py made ({what})")
+    try:
+        value = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f"--resume: {path} is not valid YAML: {err}") from err
+    if not isinstance(value, dict):
+        raise ValueError(f"--resume: {path} must hold a mapping, got {type(value).__name__}")
+    return value
+
+
+def _plan_resume(args: TrainArgs) -> _Plan:
+    target = Path(args.resume)
+    if target.is_dir():
+        run, explicit = target, None
+    elif target.suffix == ".zip" and target.is_file():
+        run, explicit = run_state.run_folder_of(target), target
     else:
-        raise ValueError(f"--resume must be a run folder or a model .zip, got {path}")
-    return run, model, vecnormalize_for(model)
+        raise ValueError(f"--resume must be a run folder or a model .zip of one, got {target}")
+    config = _read_yaml(run / "config.yml", "the hyperparameters it was trained with")
+    recorded = _read_yaml(run / "args.yml", "the arguments it was started with")
+    rec = {k: recorded.get(k, v) for k, v in DEFAULTS.items()}
+    rec_env_kwargs = dict(recorded.get("env_kwargs") or {})
+    where = str(run / "config.yml")
+    params = hp.Hyperparams.from_config(config, where)
+    if rec["algo"] not in hp.ALGOS:
+        raise ValueError(f"--resume: {run / 'args.yml'} records algo {rec['algo']!r}; "
+                         f"train.py trains {hp.ALGOS}")
+    hp.check(params, rec["algo"], where)
+    _check_env_id(rec["env"])
 
+    def contradiction(flag: str, given: Any, runs: Any, source: str) -> ValueError:
+        return ValueError(f"--resume {run}: {flag} is {given!r} but the run's is {runs!r} "
+                          f"({source}); leave {flag} out to resume with the run's value, or "
+                          "start a new run without --resume")
 
-def vecnormalize_for(model: Path) -> Path | None:
-    """The statistics saved beside a model zip, by the naming train.py uses."""
-    m = CHECKPOINT_RE.search(model.name)
-    if m:
-        candidate = model.with_name(f"rl_model_vecnormalize_{m.group(1)}_steps.pkl")
-    elif model.name == "best_model.zip":
-        candidate = model.with_name("best_vecnormalize.pkl")
+    for name, flag in (("env", "--env"), ("algo", "--algo"), ("seed", "--seed"),
+                       ("eval_freq", "--eval-freq"), ("eval_episodes", "--eval-episodes"),
+                       ("checkpoint_freq", "--checkpoint-freq")):
+        given = getattr(args, name)
+        if given is not None and given != rec[name]:
+            raise contradiction(flag, given, rec[name], "args.yml")
+    if args.n_envs is not None and args.n_envs != params.n_envs:
+        raise contradiction("--n-envs", args.n_envs, params.n_envs, "config.yml n_envs")
+    for key, value in args.env_kwargs.items():
+        if key not in params.env_kwargs:
+            raise ValueError(f"--resume {run}: --env-kwargs {key}={value!r} but the run was "
+                             f"trained without {key} (the env's default; config.yml "
+                             "env_kwargs); leave it out to resume with the run's env kwargs, "
+                             "or start a new run without --resume")
+        if _plain(value) != params.env_kwargs[key]:
+            raise contradiction(f"--env-kwargs {key}", value, params.env_kwargs[key],
+                                "config.yml env_kwargs")
+    if args.run_dir is not None and Path(args.run_dir).resolve() != run.resolve().parent.parent:
+        raise contradiction("--run-dir", args.run_dir, str(run.parent.parent),
+                            "the folder the run is in")
+    if args.hyperparams is not None:
+        _compare_hyperparams(run, Path(args.hyperparams), rec, rec_env_kwargs,
+                             recorded.get("n_envs"), params)
+
+    normalizes = params.normalize is not None
+    newest, incomplete = run_state.newest_state(run, normalizes)
+    if explicit is not None:
+        steps = run_state.num_timesteps(explicit)
+        stats = vecnormalize_for(explicit)
+        if normalizes and stats is None:
+            raise ValueError(f"--resume {explicit}: the run normalises observations but "
+                             f"{run_state.stats_path_for(explicit)} (the statistics saved with "
+                             "that model) does not exist")
+        state = State(steps, explicit, stats)
+        if newest is not None and newest.steps > steps and newest.model != explicit:
+            raise ValueError(f"--resume {explicit}: the run has a newer state, {newest.model} "
+                             f"at {newest.steps} steps against {steps}; resume the run folder "
+                             f"(train.py --resume {run}) to continue from its newest state, or "
+                             "copy the run and delete the newer files there to branch off")
     else:
-        candidate = model.with_name("vecnormalize.pkl")
-    return candidate if candidate.is_file() else None
+        state = newest
+    start = state.steps if state is not None else 0
+
+    total = params.n_timesteps
+    extend_from = None
+    if args.timesteps is not None and args.timesteps != total:
+        if args.timesteps < start:
+            raise ValueError(f"--resume {run}: --timesteps {args.timesteps} is below the "
+                             f"{start} steps the run has already trained "
+                             f"({state.model if state else ''})")
+        if args.timesteps < total:
+            raise ValueError(f"--resume {run}: --timesteps {args.timesteps} is below the run's "
+                             f"total of {total} steps (config.yml n_timesteps); on --resume "
+                             "--timesteps may only extend the run to a larger total")
+        extend_from, total = total, args.timesteps
+
+    history = run_state.EvalHistory.load(run / "evaluations.npz")
+    kept = history.up_to(start)
+    resolved = dataclasses.replace(
+        args, env=rec["env"], algo=rec["algo"], seed=rec["seed"], n_envs=params.n_envs,
+        env_kwargs=dict(params.env_kwargs), run_dir=str(run.parent.parent),
+        eval_freq=rec["eval_freq"], eval_episodes=rec["eval_episodes"],
+        checkpoint_freq=rec["checkpoint_freq"])
+    _check_counts(resolved)
+    return _Plan(args=resolved, params=params, config=config, total=total, run=run,
+                 state=state, history=kept, history_dropped=len(history) - len(kept),
+                 extend_from=extend_from, orphans=run_state.orphans_after(run, start),
+                 skipped=[s.model for s in incomplete])
 
 
-def _make_envs(args: TrainArgs, n_envs: int, env_kwargs: dict, seed: int):
+def _compare_hyperparams(run: Path, path: Path, rec: dict[str, Any],
+                         rec_env_kwargs: dict[str, Any], rec_n_envs: Any,
+                         params: hp.Hyperparams) -> None:
+    """--hyperparams given on resume must hold the run's hyperparameters (its total aside)."""
+    given = hp.load(rec["algo"], rec["env"], path)
+    flag = f"--hyperparams {path}"
+    pairs = [("policy", given.policy, params.policy),
+             ("normalize", given.normalize, params.normalize),
+             ("policy_kwargs", given.policy_kwargs, params.policy_kwargs)]
+    if rec_n_envs is None:
+        pairs.append(("n_envs", given.n_envs, params.n_envs))
+    for key in sorted(set(given.algo_kwargs) | set(params.algo_kwargs)):
+        pairs.append((key, given.algo_kwargs.get(key, "<unset>"),
+                      params.algo_kwargs.get(key, "<unset>")))
+    for key, value in given.env_kwargs.items():
+        if key not in rec_env_kwargs:
+            pairs.append((f"env_kwargs {key}", value, params.env_kwargs.get(key, "<unset>")))
+    for key, value, runs in pairs:
+        if _plain(value) != _plain(runs):
+            raise ValueError(f"--resume {run}: {flag} has {key} {_plain(value)!r} but the "
+                             f"run's is {_plain(runs)!r} (config.yml); leave --hyperparams out "
+                             "to resume with the run's hyperparameters, or start a new run "
+                             "without --resume")
+
+
+# ------------------------------------------------------------------------ building
+
+
+def _make_envs(env_id: str, vec_env: str, n_envs: int, env_kwargs: dict, seed: int):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     import husky_gym  # noqa: F401  (registers the ids)
 
-    vec_cls = SubprocVecEnv if args.vec_env == "subproc" else DummyVecEnv
-    return make_vec_env(args.env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs,
+    vec_cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs,
                         vec_env_cls=vec_cls)
 
 
-def _load_model(cls: type, model_path: Path, env: Any, device: str) -> Any:
+def session_seed(seed: int, steps: int) -> int:
+    """The seed of a session starting at ``steps``: the run's seed at step 0, else one drawn
+    from (seed, steps), so a resumed session does not replay the episodes of the first."""
+    if steps == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0] % (2**31 - 1))
+
+
+def _check_model_zip(state: State, cls: type, env: Any, env_id: str) -> None:
+    """ValueError saying what does not match, for a zip that cannot continue this run."""
+    path = state.model
+    data = run_state.read_model_data(path)
+    if data["num_timesteps"] != state.steps:
+        raise ValueError(f"checkpoint {path} holds a model at {data['num_timesteps']} steps, "
+                         f"not the {state.steps} its name says")
+    policy_class = data["policy_class"]
+    accepted = tuple(cls.policy_aliases.values())
+    if not (isinstance(policy_class, type) and issubclass(policy_class, accepted)):
+        name = getattr(policy_class, "__qualname__", repr(policy_class))
+        module = getattr(policy_class, "__module__", "?")
+        raise ValueError(f"checkpoint {path} is not a {cls.__name__} model: its policy is "
+                         f"{module}.{name}, a {cls.__name__} model's is one of "
+                         f"{sorted({c.__name__ for c in accepted})}")
+    for what, model_space, env_space in (
+            ("observation", data["observation_space"], env.observation_space),
+            ("action", data["action_space"], env.action_space)):
+        if model_space != env_space:
+            raise ValueError(f"checkpoint {path} does not fit {env_id}: {what} space "
+                             f"{_describe_space(model_space, env_space)} of the model vs "
+                             f"{_describe_space(env_space, model_space)} of the env")
+
+
+def _describe_space(space: Any, other: Any) -> str:
+    """A Box as ``Box(low, high, shape, dtype)``, its bounds elided unless uniform; where the
+    two spaces differ only in their bounds, the indices where they do."""
+    from gymnasium import spaces
+
+    if not isinstance(space, spaces.Box):
+        return str(space)
+
+    def bound(values: np.ndarray) -> str:
+        flat = np.unique(values)
+        return f"{flat[0]}" if flat.size == 1 else "..."
+
+    text = f"Box({bound(space.low)}, {bound(space.high)}, {space.shape}, {space.dtype})"
+    if isinstance(other, spaces.Box) and other.shape == space.shape:
+        differ = np.flatnonzero((space.low != other.low) | (space.high != other.high))
+        if differ.size:
+            text += f" (bounds differ at indices {differ[:10].tolist()})"
+    return text
+
+
+def _load_stats(path: Path, venv: Any, env_id: str) -> Any:
+    import pickle
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
     try:
-        return cls.load(str(model_path), env=env, device=device)
-    except (zipfile.BadZipFile, EOFError, KeyError) as err:
-        raise ValueError(f"checkpoint {model_path} is corrupt or not a stable-baselines3 "
-                         f"model: {err}") from err
-    except ValueError as err:
-        raise ValueError(f"checkpoint {model_path} does not match the environment "
-                         f"{env.get_attr('spec')[0].id if hasattr(env, 'get_attr') else env}: "
-                         f"{err}") from err
+        with open(path, "rb") as f:
+            stats = pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError,
+            IndexError, TypeError, ValueError) as err:
+        raise ValueError(f"statistics file {path} is not a VecNormalize pickle "
+                         f"({type(err).__name__}: {err})") from err
+    if not isinstance(stats, VecNormalize):
+        raise ValueError(f"statistics file {path} holds a {type(stats).__name__}, not "
+                         "VecNormalize statistics")
+    shape = getattr(stats.observation_space, "shape", None)
+    if shape != venv.observation_space.shape:
+        raise ValueError(f"statistics {path} do not fit {env_id}: observation shape {shape} "
+                         f"of the statistics vs {venv.observation_space.shape} of the env")
+    stats.set_venv(venv)
+    return stats
+
+
+def _build(plan: _Plan) -> tuple[Any, Any, Any]:
+    """(model, training env, evaluation env) for the plan, or ValueError; writes nothing."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    args, params = plan.args, plan.params
+    cls = hp.algo_class(args.algo)
+    try:
+        gym.make(args.env, **params.env_kwargs).close()  # bad env kwargs fail here
+    except TypeError as err:
+        raise ValueError(f"env kwargs {params.env_kwargs} do not make {args.env}: {err}") \
+            from err
+    start = plan.state.steps if plan.state is not None else 0
+    seed = session_seed(args.seed, start)
+    env = _make_envs(args.env, args.vec_env, params.n_envs, params.env_kwargs, seed)
+    eval_env = _make_envs(args.env, args.vec_env, 1, params.env_kwargs,
+                          seed + _EVAL_SEED_OFFSET)
+    try:
+        if params.normalize is not None:
+            if plan.state is not None:
+                env = _load_stats(plan.state.stats, env, args.env)
+            else:
+                env = VecNormalize(env, gamma=params.algo_kwargs.get("gamma", 0.99),
+                                   **params.normalize)
+            eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
+                                    **{k: v for k, v in params.normalize.items()
+                                       if k != "norm_reward"})
+        if plan.state is not None:
+            _check_model_zip(plan.state, cls, env, args.env)
+            try:
+                model = cls.load(str(plan.state.model), env=env, device=args.device)
+            except (ValueError, KeyError, RuntimeError, EOFError) as err:
+                raise ValueError(f"checkpoint {plan.state.model} cannot be loaded as a "
+                                 f"{cls.__name__} model for {args.env}: {err}") from err
+            model.set_random_seed(seed)
+            model.verbose = args.verbose
+        else:
+            where = (str(plan.run / "config.yml") if plan.run is not None else
+                     f"{args.hyperparams or hp.HYPERPARAMS_DIR / (args.algo + '.yml')}: "
+                     f"{args.env}")
+            try:
+                model = cls(params.policy, env, seed=seed, device=args.device,
+                            verbose=args.verbose, policy_kwargs=params.policy_kwargs or None,
+                            **params.algo_kwargs)
+            except (TypeError, ValueError, AssertionError) as err:
+                raise ValueError(f"{where}: the hyperparameters do not make a "
+                                 f"{cls.__name__} model: {err}") from err
+    except BaseException:
+        env.close()
+        eval_env.close()
+        raise
+    return model, env, eval_env
+
+
+# ------------------------------------------------------------------------ training
+
+
+class _StopOnSigint:
+    """While active, the first SIGINT asks training to stop at the next rollout boundary;
+    a second one raises KeyboardInterrupt (stop at once); during saving SIGINT waits."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.saving = False
+        self._previous: Any = None
+        self._installed = False
+
+    def __enter__(self) -> _StopOnSigint:
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        except ValueError:  # not the main thread: Ctrl-C cannot reach this thread anyway
+            pass
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.saving:
+            self.requested = True
+            print("\nCtrl-C: writing the run's files, please wait", file=sys.stderr,
+                  flush=True)
+            return
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\nCtrl-C: stopping at the end of this rollout to save the run (Ctrl-C again "
+              "to stop at once without saving)", file=sys.stderr, flush=True)
+
+
+def _resume_command(run: Path) -> str:
+    return f"train.py --resume {shlex.quote(str(run))}"
 
 
 def train(args: TrainArgs, command: str | None = None) -> Path:
-    """Train (or resume) and return the run folder."""
-    import gymnasium as gym
-    from stable_baselines3.common.callbacks import (
-        CallbackList,
-        CheckpointCallback,
-        EvalCallback,
-    )
-    from stable_baselines3.common.vec_env import VecNormalize
+    """Train (or resume) and return the run folder.
 
-    import husky_gym  # noqa: F401
-
-    if args.env not in gym.registry:
-        raise ValueError(f"unknown env id {args.env!r}; Husky ids: "
-                         f"{sorted(k for k in gym.registry if k.startswith('Husky'))}")
-    if args.vec_env not in ("dummy", "subproc"):
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {args.vec_env!r}")
-    if not (isinstance(args.threads, int) and args.threads >= 1):
-        raise ValueError(f"threads must be an int >= 1, got {args.threads!r}")
+    Raises ValueError for bad input (nothing written), and :class:`TrainingInterrupted`
+    after Ctrl-C (the state saved at a rollout boundary unless Ctrl-C came twice).
+    """
+    _check_counts(args)
+    plan = _plan_resume(args) if args.resume else _plan_new(args)
+    args = plan.args
     import torch
 
     torch.set_num_threads(args.threads)
-    cls = algo_class(args.algo)
-    params = hp.load(args.algo, args.env, Path(args.hyperparams) if args.hyperparams else None)
-    env_kwargs = {**params.env_kwargs, **args.env_kwargs}
-    gym.make(args.env, **env_kwargs).close()  # bad env kwargs fail here, with their message
-    n_envs = args.n_envs or params.n_envs
-    total = args.timesteps or params.n_timesteps
-
-    resume_model = resume_stats = None
-    if args.resume:
-        run, resume_model, resume_stats = find_checkpoint(Path(args.resume))
-    else:
-        run = new_run_folder(Path(args.run_dir), args.algo, args.env)
-    (run / "checkpoints").mkdir(exist_ok=True)
-
-    env = _make_envs(args, n_envs, env_kwargs, args.seed)
-    eval_env = _make_envs(args, 1, env_kwargs, args.seed + 10_000)
-    if params.normalize is not None:
-        if resume_stats is not None:
-            env = VecNormalize.load(str(resume_stats), env)
-        else:
-            env = VecNormalize(env, gamma=params.algo_kwargs.get("gamma", 0.99),
-                               **params.normalize)
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
-                                **{k: v for k, v in params.normalize.items()
-                                   if k != "norm_reward"})
-    elif resume_stats is not None:
-        raise ValueError(f"{resume_stats} holds VecNormalize statistics but the "
-                         "hyperparameters do not normalise")
-
-    if resume_model is not None:
-        model = _load_model(cls, resume_model, env, args.device)
-        if args.verbose:
-            print(f"resuming {resume_model} at step {model.num_timesteps}")
-    else:
-        model = cls(params.policy, env, seed=args.seed, device=args.device,
-                    tensorboard_log=str(run / "tb"), verbose=args.verbose,
-                    policy_kwargs=params.policy_kwargs or None, **params.algo_kwargs)
-
-    config = {**dataclasses.asdict(params), "env_kwargs": env_kwargs, "n_envs": n_envs,
-              "n_timesteps": total}
-    (run / "config.yml").write_text(yaml.safe_dump(_plain(config), sort_keys=False))
-    (run / "args.yml").write_text(yaml.safe_dump(_plain(dataclasses.asdict(args)),
-                                                 sort_keys=False))
-    line = command or " ".join(shlex.quote(a) for a in sys.argv)
-    with open(run / "command.txt", "a") as f:
-        f.write(line + "\n")
-
-    from husky_gym.training.callbacks import EnvSignalsCallback, SaveVecNormalizeCallback
-
-    callbacks = CallbackList([
-        CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run / "checkpoints"),
-                           save_vecnormalize=params.normalize is not None),
-        EvalCallback(eval_env, n_eval_episodes=args.eval_episodes,
-                     eval_freq=max(args.eval_freq // n_envs, 1), log_path=str(run),
-                     best_model_save_path=str(run), verbose=args.verbose,
-                     callback_on_new_best=SaveVecNormalizeCallback(
-                         run / "best_vecnormalize.pkl")),
-        EnvSignalsCallback(),
-    ])
-    remaining = total - model.num_timesteps
+    model, env, eval_env = _build(plan)
     try:
-        if remaining > 0:
-            model.learn(remaining, callback=callbacks, reset_num_timesteps=False,
-                        progress_bar=args.progress_bar, tb_log_name=args.algo)
-    except KeyboardInterrupt:
-        saved = _save_checkpoint(model, run)
-        print(f"\ninterrupted at step {model.num_timesteps}; saved {saved}. "
-              f"Continue with: train.py --algo {args.algo} --env {args.env} --resume {run}")
+        if plan.run is not None and plan.total <= model.num_timesteps:
+            return _finish(plan, model)
+        with _StopOnSigint() as stop:
+            stop.saving = True  # Ctrl-C while the folder is written takes effect after it
+            run = _prepare_folder(plan, command)
+            stop.saving = False
+            if stop.requested:
+                print(f"\ninterrupted before training; continue with: "
+                      f"{_resume_command(run)}", flush=True)
+                raise TrainingInterrupted(run, model.num_timesteps, None)
+            return _learn(plan, run, model, env, eval_env, stop)
     finally:
-        model.save(str(run / "model.zip"))
-        if model.get_vec_normalize_env() is not None:
-            model.get_vec_normalize_env().save(str(run / "vecnormalize.pkl"))
         env.close()
         eval_env.close()
+
+
+def _prepare_folder(plan: _Plan, command: str | None) -> Path:
+    """Make the run folder or bring the resumed one up to the plan; the first writes."""
+    args = plan.args
+    line = command or " ".join(shlex.quote(a) for a in sys.argv)
+    if plan.run is None:
+        run = new_run_folder(Path(args.run_dir), args.algo, args.env)
+        (run / "checkpoints").mkdir(exist_ok=True)
+        run_state.write_text(run / "config.yml",
+                             yaml.safe_dump(_plain(plan.config), sort_keys=False))
+        run_state.write_text(run / "args.yml",
+                             yaml.safe_dump(_plain(dataclasses.asdict(args)), sort_keys=False))
+        run_state.append_line(run / "command.txt", line)
+        return run
+    run = plan.run
+    (run / "checkpoints").mkdir(exist_ok=True)
+    run_state.remove_temporary_files(run)
+    for orphan in plan.orphans:
+        if orphan.is_file():
+            orphan.unlink()
+            print(f"removed {orphan}: a checkpoint file without its pair, left by a stopped "
+                  "save")
+    for model in plan.skipped:
+        if model.is_file():
+            print(f"not resuming from {model}: the statistics saved with it "
+                  f"({run_state.stats_path_for(model).name}) are missing; this session "
+                  "overwrites it when it saves")
+    if plan.history_dropped:
+        if len(plan.history):
+            plan.history.save(run / "evaluations.npz")
+        else:
+            (run / "evaluations.npz").unlink()
+    if plan.extend_from is not None:
+        path = run / "config.yml"
+        text, n = re.subn(r"(?m)^n_timesteps: .*$", f"n_timesteps: {plan.total}",
+                          path.read_text(), count=1)
+        if n != 1:
+            raise ValueError(f"{path} has no top-level n_timesteps line to extend")
+        run_state.write_text(path, text)
+        print(f"extending {run} from {plan.extend_from} to {plan.total} steps "
+              "(config.yml n_timesteps)")
+    run_state.append_line(run / "command.txt", line)
     return run
 
 
-def _save_checkpoint(model: Any, run: Path) -> Path:
-    path = run / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip"
-    model.save(str(path))
+def _learn(plan: _Plan, run: Path, model: Any, env: Any, eval_env: Any,
+           stop: _StopOnSigint) -> Path:
+    from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
+
+    from husky_gym.training.callbacks import (
+        EnvSignalsCallback,
+        RolloutCheckpointCallback,
+        RunEvalCallback,
+        StopTraining,
+        save_checkpoint,
+    )
+
+    args = plan.args
+    start = model.num_timesteps
+    remaining = plan.total - start
+    if args.verbose and plan.run is not None:
+        origin = plan.state.model if plan.state is not None else "scratch (no saved model yet)"
+        print(f"resuming {run} at step {start} (total {plan.total}) from {origin}"
+              + (f" ({plan.history_dropped} later evaluations dropped)"
+                 if plan.history_dropped else ""))
+    best = run / "best_model.zip"
+    if plan.run is not None and best.is_file():
+        try:
+            best_steps = run_state.num_timesteps(best)
+        except ValueError:
+            best_steps = -1
+        if best_steps > start and args.verbose:
+            print(f"{best} comes from step {best_steps}, after the resumed step; the first "
+                  f"evaluation above the kept best ({plan.history.best_mean_reward:.2f}) "
+                  "replaces it")
+    callbacks = [
+        RolloutCheckpointCallback(run, args.checkpoint_freq, lambda: stop.requested,
+                                  verbose=args.verbose),
+        RunEvalCallback(eval_env, run, args.eval_freq, plan.params.n_envs, args.eval_episodes,
+                        history=plan.history, verbose=args.verbose),
+        EnvSignalsCallback(),
+    ]
+    progress = ProgressBarCallback() if args.progress_bar else None
+    if progress is not None:
+        callbacks.append(progress)
+    model.tensorboard_log = str(run / "tb")
+    try:
+        model.learn(remaining, callback=CallbackList(callbacks),
+                    reset_num_timesteps=False, tb_log_name=args.algo)
+    except StopTraining:
+        _close_progress(progress)
+        stop.saving = True
+        saved = _save_final(model, run, save_checkpoint)
+        print(f"\ninterrupted at step {model.num_timesteps}; saved {saved}. "
+              f"Continue with: {_resume_command(run)}", flush=True)
+        raise TrainingInterrupted(run, model.num_timesteps, saved) from None
+    except KeyboardInterrupt:
+        _close_progress(progress)
+        newest, _ = run_state.newest_state(run, plan.params.normalize is not None)
+        kept = f"{newest.model} ({newest.steps} steps)" if newest else "none yet"
+        print(f"\nstopped at once at step {model.num_timesteps} without saving; the "
+              f"run's newest saved state: {kept}. Continue with: {_resume_command(run)}",
+              flush=True)
+        raise TrainingInterrupted(run, model.num_timesteps, None) from None
+    except Exception:
+        _close_progress(progress)
+        print(f"\ntraining failed at step {model.num_timesteps}; nothing was saved since "
+              f"the run's newest checkpoint. Continue with: {_resume_command(run)}",
+              file=sys.stderr, flush=True)
+        raise
+    stop.saving = True
+    _save_final(model, run, save_checkpoint)
+    if stop.requested:
+        print(f"\nCtrl-C came as the run finished: its {model.num_timesteps} steps are "
+              "trained and saved", flush=True)
+        raise TrainingInterrupted(run, model.num_timesteps, run / "model.zip")
+    return run
+
+
+def _finish(plan: _Plan, model: Any) -> Path:
+    """A resumed run with nothing left to train: model.zip brought up to its newest state
+    if a stopped save left it behind, nothing else written."""
+    from husky_gym.training.callbacks import save_checkpoint
+
+    run, steps = plan.run, model.num_timesteps
+    final = run / "model.zip"
+    if not final.is_file() or run_state.num_timesteps(final) != steps:
+        _save_final(model, run, save_checkpoint)
+    print(f"{run} has trained {steps} steps, its total is {plan.total}: nothing to train "
+          "(give --timesteps above the total to extend it)")
+    return run
+
+
+def _close_progress(progress: Any) -> None:
+    if progress is not None and hasattr(progress, "pbar"):
+        progress.pbar.close()
+
+
+def _save_final(model: Any, run: Path, save_checkpoint: Any) -> Path:
+    """The state as a checkpoint (which resume prefers, paired by name), then as model.zip
+    with vecnormalize.pkl (statistics first)."""
+    path = save_checkpoint(model, run)
     stats = model.get_vec_normalize_env()
     if stats is not None:
-        stats.save(str(run / "checkpoints" /
-                       f"rl_model_vecnormalize_{model.num_timesteps}_steps.pkl"))
+        run_state.save_stats(stats, run / "vecnormalize.pkl")
+    run_state.save_model(model, run / "model.zip")
     return path
 
 
@@ -312,4 +840,9 @@ def main(argv: list[str] | None = None) -> None:
         run = train(args)
     except ValueError as err:
         sys.exit(f"train.py: error: {err}")
+    except TrainingInterrupted:
+        raise SystemExit(130) from None
+    except KeyboardInterrupt:
+        print("\ninterrupted before training started; nothing was saved", file=sys.stderr)
+        raise SystemExit(130) from None
     print(f"run folder: {run}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -74,8 +76,8 @@ def test_resume_continues_the_step_count(ppo_run: Path, tiny_hyperparams: Path) 
     _, checkpoint, stats = find_checkpoint(ppo_run)
     steps_before = PPO.load(str(checkpoint)).num_timesteps
     assert stats is not None and steps_before >= 512
-    run = train(_args(ppo_run.parent, tiny_hyperparams, resume=str(ppo_run),
-                      timesteps=steps_before + 256))
+    run = train(TrainArgs(resume=str(ppo_run), timesteps=steps_before + 256,
+                          progress_bar=False, verbose=0))
     assert run == ppo_run
     assert PPO.load(str(run / "model.zip")).num_timesteps >= steps_before + 256
     assert len((run / "command.txt").read_text().splitlines()) == 2
@@ -92,20 +94,27 @@ def test_sac_trains_saves_and_loads(tmp_path, tiny_hyperparams: Path) -> None:
 def test_interrupt_saves_a_resumable_checkpoint(tmp_path, tiny_hyperparams, monkeypatch) -> None:
     from stable_baselines3 import PPO
 
-    real_learn = PPO.learn
+    from husky_gym.training.callbacks import EnvSignalsCallback
+    from husky_gym.training.trainer import TrainingInterrupted
 
-    def learn_then_interrupt(self, total_timesteps, **kwargs):
-        real_learn(self, 256, **kwargs)
-        raise KeyboardInterrupt
+    real_on_step = EnvSignalsCallback._on_step
 
-    monkeypatch.setattr(PPO, "learn", learn_then_interrupt)
-    run = train(_args(tmp_path, tiny_hyperparams))
-    monkeypatch.setattr(PPO, "learn", real_learn)
+    def ctrl_c_at_200(self) -> bool:
+        if self.model.num_timesteps == 200:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_on_step(self)
+
+    monkeypatch.setattr(EnvSignalsCallback, "_on_step", ctrl_c_at_200)
+    with pytest.raises(TrainingInterrupted) as stop:
+        train(_args(tmp_path, tiny_hyperparams))
+    monkeypatch.undo()
+    run = stop.value.run
     _, checkpoint, stats = find_checkpoint(run)
-    saved = PPO.load(str(checkpoint)).num_timesteps
-    assert saved >= 256 and stats is not None  # nothing since the interrupt is lost
-    train(_args(tmp_path, tiny_hyperparams, resume=str(run), timesteps=saved + 128))
-    assert PPO.load(str(run / "model.zip")).num_timesteps >= saved + 128
+    # saved at the end of the rollout the signal came in (128-step rollouts)
+    assert checkpoint == stop.value.saved == run / "checkpoints" / "rl_model_256_steps.zip"
+    assert PPO.load(str(checkpoint)).num_timesteps == 256 and stats is not None
+    train(TrainArgs(resume=str(run), progress_bar=False, verbose=0))
+    assert PPO.load(str(run / "model.zip")).num_timesteps == 512
 
 
 def test_vecnormalize_statistics_shape_the_agent_input(ppo_run: Path) -> None:
