@@ -57,7 +57,7 @@ from husky_gym.control.thrust_mpc import default_params
 from husky_gym.dynamics.hrom import HROM
 from husky_gym.policies.mpc import MPCPolicy
 from husky_gym.robot.model import build_model
-from husky_gym.sim import HuskySim
+from husky_gym.sim import HuskySim, HuskySimBatch
 
 ENV_ID = "HuskyNarrowPathPush-v0"
 CONFIGS: dict[str, dict] = {
@@ -84,8 +84,8 @@ class Record:
         self.failures: collections.Counter = collections.Counter()
 
 
-def _timed_step(sim: HuskySim, sink: list[float]) -> None:
-    """Make ``sim.step`` record its wall time (s per call) in ``sink``."""
+def _timed_step(sim: HuskySimBatch, sink: list[float]) -> None:
+    """Make ``sim.step`` record its wall time per physics step (one robot) in ``sink``."""
     step = sim.step
 
     def timed(n: int = 1) -> None:
@@ -135,7 +135,7 @@ def closed_loop(episodes: int, steps: int, seed: int, solver: str = "daqp"
     params = dataclasses.replace(default_params(), solver=solver)
     for name, kwargs in CONFIGS.items():
         env = gym.make(ENV_ID)
-        _timed_step(env.unwrapped.sim, mj_steps)
+        _timed_step(env.unwrapped.batch.sim, mj_steps)
         envs[name], policies[name], records[name] = env, MPCPolicy(env, params, **kwargs), \
             Record()
     env_dt = float(next(iter(envs.values())).unwrapped.dt)

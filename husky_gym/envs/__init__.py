@@ -40,6 +40,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point="husky_gym.envs.husky_env:HuskyEnv",
+            vector_entry_point="husky_gym.envs.vector_env:HuskyVectorEnv",
             max_episode_steps=int(EPISODE_S * CONTROL_HZ),
             kwargs=dict(kwargs),
         )

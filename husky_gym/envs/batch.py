@@ -1,0 +1,281 @@
+"""``HuskyBatch``: N Husky robots stepped together; the one implementation behind both envs.
+
+``HuskyEnv`` is a batch of one and ``HuskyVectorEnv`` a batch of N, on the same code: one step
+validates the actions once, runs the base thrust controller and the leg pipeline for all robots,
+steps MuJoCo (``sim.batch``, C threads), builds one ``Measurement`` and derives observation,
+reward, termination and info from it (``envs/signals.py``). Each robot draws its randomness from
+its own generator, so robot k of a batch equals a single env seeded like it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from husky_gym.control.protocol import ThrustController
+from husky_gym.control.roll_pid import RollPID, RollPIDGains
+from husky_gym.dynamics.allocation import ThrusterAllocation
+from husky_gym.dynamics.friction import ConeMetricParams
+from husky_gym.envs import signals
+from husky_gym.envs.config import EnvConfig
+from husky_gym.envs.measurement import Measurement, measure
+from husky_gym.envs.observation import ObservationLayout, observation_groups
+from husky_gym.locomotion.gaits import gait
+from husky_gym.locomotion.pipeline import LegPipeline
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, SceneParams
+from husky_gym.sim.batch import HuskySimBatch
+
+_GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends episodes
+
+
+def base_thrust_controller(cfg: EnvConfig, robot: RobotParams, dt: float,
+                           n: int) -> ThrustController | None:
+    """The controller under the wrench action (None: every EDF idles at ``bias_thrust``)."""
+    if cfg.base_thrust == "pid":
+        return RollPID(RollPIDGains(), robot.thruster.max_thrust_n, dt, n=n,
+                       bias_thrust_n=cfg.bias_thrust)
+    if cfg.base_thrust == "mpc":  # the QP solver loads only for the envs that use it
+        from husky_gym.control.thrust_mpc import ThrustMPC
+
+        return ThrustMPC(robot, cfg.bias_thrust, cfg.thrust_lag, control_period_s=dt, n=n)
+    return None
+
+
+@dataclass
+class StepState:
+    """What lives between steps, per robot (leading axis N)."""
+
+    previous_action: np.ndarray  # (N, k) the last action passed to step
+    pending: np.ndarray  # (latency, N, k) actions not yet applied, oldest first
+    gait_rate: np.ndarray  # (N,) clock rate of the gait in the last step
+    push_force: np.ndarray  # (N,) lateral push, N (signed)
+    push_ends: np.ndarray  # (N,) sim time the push stops, s
+    next_push: np.ndarray  # (N,) sim time of the next push, s (inf: none)
+    x_before: np.ndarray  # (N,) trunk x at the last observation, m
+
+    @classmethod
+    def zeros(cls, n: int, action_size: int, latency: int, gait_rate: float) -> StepState:
+        return cls(previous_action=np.zeros((n, action_size)),
+                   pending=np.zeros((latency, n, action_size)),
+                   gait_rate=np.full(n, gait_rate), push_force=np.zeros(n),
+                   push_ends=np.zeros(n), next_push=np.full(n, np.inf), x_before=np.zeros(n))
+
+    def clear(self, mask: np.ndarray, gait_rate: float) -> None:
+        self.previous_action[mask] = 0.0
+        self.pending[:, mask] = 0.0
+        self.gait_rate[mask] = gait_rate
+        self.push_force[mask] = 0.0
+        self.push_ends[mask] = 0.0
+        self.next_push[mask] = np.inf
+
+
+class HuskyBatch:
+    """N robots of one ``EnvConfig``; see the module doc. ``threads`` steps MuJoCo in C threads.
+
+    ``rngs`` is the list of the N robots' generators; the envs own it and may replace an entry
+    when a robot is reseeded.
+    """
+
+    def __init__(self, config: EnvConfig, n: int, rngs: list[np.random.Generator],
+                 threads: int = 1) -> None:
+        self.config = cfg = config
+        self.n = n
+        self.rngs = rngs
+        self.robot = RobotParams()
+        self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
+        self.sim = HuskySimBatch(build_model(self.robot, self.scene), n, threads=threads)
+        self.sim.set_thrust_time_constant(cfg.thrust_lag)
+        self.dt = self.sim.timestep * cfg.frame_skip
+        self.pipeline = LegPipeline(gait(cfg.gait_name), self.robot, self.dt, _GAIT_SCHEDULE_S,
+                                    n=n)
+        self.allocation = ThrusterAllocation.from_params(self.robot.thruster)
+        self.max_thrust = self.robot.thruster.max_thrust_n
+        self.controller = base_thrust_controller(cfg, self.robot, self.dt, n)
+        self.cone_params = ConeMetricParams()
+        self._idle = np.full((n, 4), cfg.bias_thrust)
+        self._bias_wrench = self.allocation.wrench(self._idle)
+        self._wrench_scale = np.asarray(cfg.wrench_scale, dtype=float)
+        self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
+        self.on_path = cfg.scene == "beam"
+        self._support_z = self.scene.support_height_m
+        self._stand_z = self.scene.support_height_m + self.robot.stance_height_m
+        self._max_trunk_z = self._stand_z + cfg.max_trunk_rise
+        self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path))
+        self.state = StepState.zeros(n, cfg.action_size, cfg.action_latency, cfg.gait_rate)
+        self.measured: Measurement | None = None
+        self.last_obs = np.zeros((n, self.layout.size))
+        self._mu = self.sim.friction_coefficient()
+
+    # -- reset --------------------------------------------------------------------------------
+    def _randomise(self, i: int) -> None:
+        cfg, rng, sim = self.config, self.rngs[i], self.sim
+        mask = np.zeros(self.n, dtype=bool)
+        mask[i] = True
+        value = np.zeros(self.n)
+
+        def draw(bounds: tuple[float, float]) -> np.ndarray:
+            value[i] = rng.uniform(*bounds)
+            return value
+
+        sim.set_friction_scale(draw(cfg.friction_range), mask)
+        if cfg.beam_width_range != (1.0, 1.0):  # drawn only when randomised (beam scene)
+            sim.set_beam_width(cfg.beam_width * draw(cfg.beam_width_range), mask)
+        sim.set_trunk_mass_scale(draw(cfg.trunk_mass_range), mask)
+        sim.set_thrust_gain(draw(cfg.thrust_gain_range), mask)
+        sim.set_servo_gain_scale(draw(cfg.servo_gain_range), mask)
+
+    def reset(self, mask: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start new episodes for the robots in ``mask``; (N, ...) observation and info of every
+        robot (the others' rows are their last ones)."""
+        cfg = self.config
+        robots = np.flatnonzero(mask)
+        for i in robots:
+            self._randomise(int(i))
+        self._mu = self.sim.friction_coefficient()
+        self.sim.reset(mask)
+        noise = cfg.reset_noise_scale
+        q, qd = np.zeros((self.n, 12)), np.zeros((self.n, 12))
+        for i in robots:
+            rng = self.rngs[i]
+            q[i] = self.sim.robots[i].joint_positions() + rng.uniform(-noise, noise, 12)
+            qd[i] = rng.uniform(-noise, noise, 12)
+        self.sim.set_joint_state(q, qd, mask)
+        self.sim.set_joint_targets(self.pipeline.reset(mask), mask)
+        if self.controller is not None:
+            self.controller.reset(mask)
+        self.state.clear(mask, cfg.gait_rate)
+        if cfg.push_magnitude[1] > 0:
+            for i in robots:
+                self.state.next_push[i] = self.rngs[i].uniform(*cfg.push_interval)
+        # The EDFs start spooled up at the bias, the PID's output at zero error too.
+        self.sim.set_thrust(self._idle, mask)
+        self.sim.set_thrust_state(self._idle, mask)
+        self.sim.forward(mask)
+        fresh = self._measure()
+        self.measured = fresh if self.measured is None else fresh.where(mask, self.measured)
+        obs = self._observation(self.measured, self.state.previous_action, mask)
+        self.last_obs = np.where(mask[:, None], obs, self.last_obs)
+        self.state.x_before = np.where(mask, self.measured.sim.trunk_position[:, 0],
+                                       self.state.x_before)
+        info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
+                            self.state.gait_rate.copy(), np.zeros(self.n, dtype=int))
+        return self.last_obs.copy(), info
+
+    # -- step ---------------------------------------------------------------------------------
+    def check_actions(self, actions: Any) -> np.ndarray:
+        """(N, k) float64 actions clipped to [-1, 1]; a ValueError for a wrong shape or NaN."""
+        a = np.asarray(actions, dtype=np.float64)
+        shape = (self.n, self.config.action_size)
+        if a.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            rows, cols = np.nonzero(bad)
+            raise ValueError("actions must be finite; got NaN or inf at (robot, index) "
+                             f"{list(zip(rows.tolist(), cols.tolist()))[:8]} (nothing was "
+                             "stepped)")
+        return np.minimum(np.maximum(a, -1.0), 1.0)
+
+    def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One control step of every robot with checked actions ``a`` (``check_actions``).
+
+        Returns (N, ...) observation, reward, terminated and info.
+        """
+        cfg, st = self.config, self.state
+        if cfg.action_latency:
+            applied = st.pending[0].copy()
+            st.pending[:-1] = st.pending[1:]
+            st.pending[-1] = a
+        else:
+            applied = a
+        st.gait_rate = (cfg.gait_rate * (1.0 + applied[:, -1]) if cfg.speed_action
+                        else np.full(self.n, cfg.gait_rate))
+        thrust = self._thrust_command(applied[:, :3] if cfg.uses_wrench else None)
+        self.sim.set_thrust(thrust)
+        residual = None
+        if cfg.uses_residual:
+            residual = (applied[:, cfg.residual_slice] * self._residual_scale).reshape(-1, 4, 3)
+        path = self.measured.path
+        self.sim.set_joint_targets(self.pipeline.step(residual, path[:, 0], path[:, 1],
+                                                      st.gait_rate))
+        self._apply_disturbances()
+        self.sim.step(cfg.frame_skip)
+
+        diverged = self.sim.diverged()
+        fresh = self._measure()
+        m = fresh.where(~diverged, self.measured)
+        shown = st.previous_action if cfg.previous_action_delay else a
+        obs = self._observation(m, shown, ~diverged)
+        obs = np.where(diverged[:, None], self.last_obs, obs)
+        x_velocity = (m.sim.trunk_position[:, 0] - st.x_before) / self.dt
+        x_velocity[diverged] = 0.0
+        terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg)
+        if diverged.any():
+            for value in terms.values():
+                value[diverged] = 0.0
+        reward = signals.total_reward(terms)
+        failure = signals.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
+                                        self.on_path)
+        failure[diverged] = signals.DIVERGED
+        info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure)
+        info["cost"][diverged] = 0.0
+        st.previous_action = a.copy()
+        st.x_before = m.sim.trunk_position[:, 0].copy()
+        self.measured = m
+        self.last_obs = obs
+        return obs.copy(), reward, failure > 0, info
+
+    def _thrust_command(self, wrench_action: np.ndarray | None) -> np.ndarray:
+        """(N, 4) EDF commands: the base controller's, plus the wrench action through the
+        allocation. A zero wrench action leaves the base thrust as it is."""
+        if self.controller is None:
+            base, base_wrench = self._idle, self._bias_wrench
+        else:
+            base = self.controller(self.measured.balance())
+            base_wrench = None
+        if wrench_action is None:
+            return base.copy()
+        if base_wrench is None:
+            base_wrench = self.allocation.wrench(base)
+        return self.allocation.allocate(base_wrench + wrench_action * self._wrench_scale)
+
+    def _apply_disturbances(self) -> None:
+        cfg, st = self.config, self.state
+        t = self.measured.sim.time
+        for i in np.flatnonzero(t >= st.next_push):
+            rng = self.rngs[i]
+            magnitude = rng.uniform(*cfg.push_magnitude)
+            st.push_force[i] = magnitude * rng.choice([-1.0, 1.0])
+            st.push_ends[i] = t[i] + rng.uniform(*cfg.push_duration)
+            st.next_push[i] = st.push_ends[i] + rng.uniform(*cfg.push_interval)
+        # Half a control step of slack: accumulated float time would otherwise add a step.
+        force = np.zeros((self.n, 3))
+        force[:, 1] = np.where(t < st.push_ends - 0.5 * self.dt, st.push_force, 0.0)
+        if cfg.rope_fraction > 0:
+            weight = self.sim.total_mass_kg * GRAVITY_MPS2
+            z = self.measured.sim.trunk_position[:, 2]
+            force[:, 2] = np.maximum(0.0, cfg.rope_fraction * weight
+                                     + cfg.rope_stiffness * (self._stand_z - z))
+        self.sim.apply_trunk_force(force)
+
+    # -- measurement --------------------------------------------------------------------------
+    def _measure(self) -> Measurement:
+        return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance, self._mu,
+                       self.max_thrust, self.on_path, self.cone_params)
+
+    def _observation(self, m: Measurement, previous_action: np.ndarray,
+                     mask: np.ndarray) -> np.ndarray:
+        noise = None
+        scale = self.config.observation_noise_scale
+        if scale > 0:
+            noise = np.zeros((self.n, self.layout.size))
+            std = self.layout.noise_std * scale
+            for i in np.flatnonzero(mask):
+                noise[i] = self.rngs[i].normal(0.0, 1.0, self.layout.size) * std
+        return signals.observation(m, previous_action, self.layout, noise)
+
+
+__all__ = ["HuskyBatch", "StepState", "base_thrust_controller"]

@@ -1,0 +1,122 @@
+"""What a step gives back, for N robots: observation, reward terms, termination and info.
+
+Pure functions of the step's ``Measurement`` and the env's named state; no hidden state. Every
+array has the leading axis N; a single env reads row 0.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from husky_gym.envs.config import EnvConfig
+from husky_gym.envs.measurement import Measurement
+from husky_gym.envs.observation import ObservationLayout
+
+FAILURES = ("physics_diverged", "trunk_low", "trunk_high", "trunk_contact", "roll_limit",
+            "left_beam")
+REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate")
+REWARD_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
+# failure codes: 0 = none, i + 1 = FAILURES[i]; as an object array of names (None = none)
+FAILURE_NAMES = np.array((None, *FAILURES), dtype=object)
+DIVERGED = 1 + FAILURES.index("physics_diverged")
+BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
+
+
+def _row_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over the last axis, added column by column (the same bits for any batch size)."""
+    total = x[..., 0].copy()
+    for j in range(1, x.shape[-1]):
+        total += x[..., j]
+    return total
+
+
+def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
+                noise: np.ndarray | None = None) -> np.ndarray:
+    """(N, layout.size) observations in layout order, noise added, clipped to the bounds."""
+    s = m.sim
+    phase = 2.0 * np.pi * m.gait_phase
+    parts = [s.gravity_body, s.trunk_rpy[:, :2], s.angvel_body, s.linvel_body,
+             s.joint_positions, s.joint_velocities, np.sin(phase)[:, None],
+             np.cos(phase)[:, None], m.cone.in_contact, m.thrust_fraction, previous_action]
+    if "path" in layout.structure:
+        parts.append(m.path)
+    obs = np.concatenate(parts, axis=1, dtype=np.float64)
+    if noise is not None:
+        obs = obs + noise
+    return layout.clip(obs)
+
+
+def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
+                 previous_action: np.ndarray, cfg: EnvConfig) -> dict[str, np.ndarray]:
+    """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS."""
+    roll = m.sim.trunk_rpy[:, 0]
+    return {
+        "forward": cfg.forward_reward_weight * x_velocity,
+        "alive": np.full(m.n, cfg.healthy_reward),
+        "roll": -cfg.roll_cost_weight * roll ** 2,
+        "cone": -cfg.cone_cost_weight * _row_sum(m.cone.cost),
+        "thrust": -cfg.thrust_cost_weight * _row_sum(m.thrust_fraction ** 2),
+        "action_rate": -cfg.action_rate_cost_weight * _row_sum((action - previous_action) ** 2),
+    }
+
+
+def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
+    """The sum of the terms in REWARD_TERMS order (the order info reports them in)."""
+    reward = terms[REWARD_TERMS[0]].copy()
+    for name in REWARD_TERMS[1:]:
+        reward += terms[name]
+    return reward
+
+
+def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
+                  max_trunk_z_m: float, on_path: bool) -> np.ndarray:
+    """(N,) failure code of each robot's state (0: none), first match in FAILURES order."""
+    z = m.sim.trunk_position[:, 2]
+    checks = [z < support_height_m + cfg.min_trunk_clearance, z > max_trunk_z_m,
+              m.sim.trunk_contact, np.abs(m.sim.trunk_rpy[:, 0]) > cfg.max_roll]
+    codes = [1 + FAILURES.index(name) for name in
+             ("trunk_low", "trunk_high", "trunk_contact", "roll_limit")]
+    if on_path:
+        checks.append(m.sim.foot_positions[:, :, 2].min(axis=1) < support_height_m - BEAM_DROP_M)
+        codes.append(1 + FAILURES.index("left_beam"))
+    return np.select(checks, codes, default=0)
+
+
+def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.ndarray,
+         thrust_command: np.ndarray, gait_rate: np.ndarray,
+         failure: np.ndarray) -> dict[str, Any]:
+    """The info of N robots as a dict of (N, ...) arrays; every key on every step."""
+    n = m.n
+    out: dict[str, Any] = {key: (np.zeros(n) if terms is None else terms[name])
+                           for key, name in zip(REWARD_KEYS, REWARD_TERMS)}
+    s = m.sim
+    out.update(
+        cost=_row_sum(m.cone.violation.astype(np.float64)),
+        x_position=s.trunk_position[:, 0].copy(),
+        y_position=s.trunk_position[:, 1].copy(),
+        x_velocity=x_velocity,
+        roll=s.trunk_rpy[:, 0].copy(),
+        roll_error=m.roll_error,
+        roll_error_rate=m.roll_error_rate,
+        cone_utilisation=m.cone.utilisation,
+        foot_slip=m.cone.slip_speed,
+        foot_normal_force=s.foot_normal,
+        thrust=s.thrust,
+        thrust_command=thrust_command,
+        gait_phase=m.gait_phase,
+        gait_rate=gait_rate,
+        stance=m.stance,
+        failure=FAILURE_NAMES[failure],
+    )
+    return out
+
+
+INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "roll",
+             "roll_error", "roll_error_rate", "cone_utilisation", "foot_slip",
+             "foot_normal_force", "thrust", "thrust_command", "gait_phase", "gait_rate",
+             "stance", "failure")
+
+__all__ = ["FAILURES", "INFO_KEYS", "REWARD_KEYS", "REWARD_TERMS", "failure_codes", "info",
+           "observation", "reward_terms", "total_reward"]
