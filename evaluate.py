@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Evaluate policies side by side on identical seeded episodes; see the README.
 
-    python evaluate.py --policies open-loop pid runs/ppo/HuskyNarrowPath-v0_1 \
-        --envs HuskyNarrowPath-v0 --episodes 20 --out results/eval
+    python evaluate.py --policies open-loop pid runs/ppo/HuskyNarrowPath-v1_1 \
+        --envs HuskyNarrowPath-v1 --episodes 20 --out results/eval
 """
 
 from husky_gym.training.evaluate_cli import main

@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Train PPO or SAC on a Husky environment; see husky_gym/training/trainer.py and the README.
 
-    python train.py --algo ppo --env HuskyNarrowPath-v0 --timesteps 100000
-    python train.py --resume runs/ppo/HuskyNarrowPath-v0_1      # continue it as recorded
+    python train.py --algo ppo --env HuskyNarrowPath-v1 --timesteps 100000
+    python train.py --resume runs/ppo/HuskyNarrowPath-v1_1      # continue it as recorded
 
 Ctrl-C saves at the end of the current rollout, prints the resume command and exits with 130.
 """

@@ -134,7 +134,7 @@ class HuskyBatch:
         robots = np.flatnonzero(mask)
         for i in robots:
             self._randomise(int(i))
-        self._mu = self.sim.friction_coefficient()
+            self._mu[i] = self.sim.robots[i].friction_coefficient()
         self.sim.reset(mask)
         noise = cfg.reset_noise_scale
         q, qd = np.zeros((self.n, 12)), np.zeros((self.n, 12))

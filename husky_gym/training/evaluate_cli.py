@@ -49,7 +49,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--policies", nargs="+", default=["open-loop", "pid"], type=_policy_name,
                    help="baseline names (open-loop, pid, mpc, mpc+erg, pid+erg), shipped "
                         "agents, run folders or model zips")
-    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v0"])
+    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v1"])
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="applied to every env")
     p.add_argument("--episodes", type=_integer(1), default=20, help="episodes per policy and "

@@ -71,12 +71,14 @@ __all__ = ["CHECKPOINT_RE", "TrainArgs", "TrainingInterrupted", "find_checkpoint
            "parse_args", "parse_env_kwargs", "train", "vecnormalize_for"]
 
 # The defaults of the arguments a run records; on --resume the run's own values replace them.
-DEFAULTS: dict[str, Any] = {"env": "HuskyNarrowPath-v0", "algo": "ppo", "seed": 0,
+DEFAULTS: dict[str, Any] = {"env": "HuskyNarrowPath-v1", "algo": "ppo", "seed": 0,
                             "run_dir": "runs", "eval_freq": 20_000, "eval_episodes": 5,
                             "checkpoint_freq": 50_000}
 # Arguments that do not change what a run computes; they may differ on --resume.
-RUN_INDEPENDENT = ("vec_env", "device", "threads", "progress_bar", "verbose")
-_COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads")
+RUN_INDEPENDENT = ("vec_env", "sim_threads", "device", "threads", "progress_bar", "verbose")
+_COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads",
+           "sim_threads")
+VEC_ENVS = ("native", "dummy", "subproc")
 _EVAL_SEED_OFFSET = 10_000
 
 
@@ -88,11 +90,13 @@ class TrainArgs:
     hyperparameter file for ``timesteps`` and ``n_envs``), a resumed run the value it recorded.
     """
 
-    env: str | None = None  # default HuskyNarrowPath-v0
+    env: str | None = None  # default HuskyNarrowPath-v1
     algo: str | None = None  # default ppo
     timesteps: int | None = None  # total steps; default from the hyperparameter file
     n_envs: int | None = None  # default from the hyperparameter file
-    vec_env: str = "dummy"
+    # "native": the robots of one HuskyVectorEnv in this process (MuJoCo stepped in C threads);
+    # "dummy" / "subproc": SB3's one env per robot, in this process or one process each.
+    vec_env: str = "native"
     seed: int | None = None  # default 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     hyperparams: str | None = None  # YAML file; default hyperparams/<algo>.yml
@@ -108,6 +112,7 @@ class TrainArgs:
     checkpoint_freq: int | None = None  # env steps between checkpoints; default 50000
     progress_bar: bool = True
     verbose: int = 1
+    sim_threads: int = 1  # C threads stepping MuJoCo in the native vector env
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -179,7 +184,12 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
                         "on --resume the run's; a larger value extends it)")
     p.add_argument("--n-envs", type=_count, default=None,
                    help="default: the hyperparameter file's; on --resume the run's")
-    p.add_argument("--vec-env", default="dummy", choices=("dummy", "subproc"))
+    p.add_argument("--vec-env", default="native", choices=VEC_ENVS,
+                   help="native (default): the robots of one HuskyVectorEnv in this process; "
+                        "dummy / subproc: SB3's one env per robot, in this process or one "
+                        "process each")
+    p.add_argument("--sim-threads", type=_count, default=1,
+                   help="C threads stepping MuJoCo in the native vector env (default 1)")
     p.add_argument("--seed", type=_seed, default=None,
                    help=f"default {d['seed']}; on --resume the run's")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
@@ -211,7 +221,8 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
                      hyperparams=a.hyperparams, run_dir=a.run_dir, resume=a.resume,
                      device=a.device, threads=a.threads, eval_freq=a.eval_freq,
                      eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
-                     progress_bar=not a.no_progress_bar, verbose=a.verbose)
+                     progress_bar=not a.no_progress_bar, verbose=a.verbose,
+                     sim_threads=a.sim_threads)
 
 
 def algo_class(name: str) -> type:
@@ -291,8 +302,8 @@ def _check_counts(args: TrainArgs) -> None:
     if args.seed is not None and (isinstance(args.seed, bool) or not isinstance(args.seed, int)
                                   or args.seed < 0):
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
-    if args.vec_env not in ("dummy", "subproc"):
-        raise ValueError(f"--vec-env must be 'dummy' or 'subproc', got {args.vec_env!r}")
+    if args.vec_env not in VEC_ENVS:
+        raise ValueError(f"--vec-env must be one of {VEC_ENVS}, got {args.vec_env!r}")
     if args.algo is not None and args.algo not in hp.ALGOS:
         raise ValueError(f"--algo must be one of {hp.ALGOS}, got {args.algo!r}")
 
@@ -463,9 +474,18 @@ def _compare_hyperparams(run: Path, path: Path, rec: dict[str, Any],
 # ------------------------------------------------------------------------ building
 
 
-def _make_envs(env_id: str, vec_env: str, n_envs: int, env_kwargs: dict, seed: int):
+def _make_envs(env_id: str, vec_env: str, n_envs: int, env_kwargs: dict, seed: int,
+               sim_threads: int = 1):
+    """``n_envs`` robots of ``env_id`` as an SB3 VecEnv, robot i seeded ``seed + i`` (the same
+    episodes whichever ``vec_env``)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if vec_env == "native":
+        from husky_gym.training.sb3_vec_env import make_sb3_vec_env
+
+        return make_sb3_vec_env(env_id, n_envs, seed=seed, env_kwargs=env_kwargs,
+                                threads=sim_threads)
 
     import husky_gym  # noqa: F401  (registers the ids)
 
@@ -563,7 +583,8 @@ def _build(plan: _Plan) -> tuple[Any, Any, Any]:
             from err
     start = plan.state.steps if plan.state is not None else 0
     seed = session_seed(args.seed, start)
-    env = _make_envs(args.env, args.vec_env, params.n_envs, params.env_kwargs, seed)
+    env = _make_envs(args.env, args.vec_env, params.n_envs, params.env_kwargs, seed,
+                     args.sim_threads)
     eval_env = _make_envs(args.env, args.vec_env, 1, params.env_kwargs,
                           seed + _EVAL_SEED_OFFSET)
     try:
