@@ -18,20 +18,21 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# The main job: the thesis' gait with the roll PID on both scenes, then PPO trained on the narrow
-# path (about 15 minutes on 2 cores) and evaluated with the shipped push agent against the
-# baselines on identical seeds.
-DEMO_STEPS ?= 300000
+# The main job: the thesis' gait with the roll PID on both scenes, then PPO trained from scratch
+# on the pushed narrow path (the shipped agent's recipe, 16 robots in one process on the native
+# vector env: about 6 minutes on 2 cores) and evaluated beside the shipped agent and the
+# baselines on identical seeded episodes.
+DEMO_STEPS ?= 600000
 DEMO_EPISODES ?= 20
-# Domain randomisation off for everyone: the shipped agent was trained with it.
+# Domain randomisation off for everyone: the agents were trained with it.
 NOMINAL := "friction_range=(1.0,1.0)" "trunk_mass_range=(1.0,1.0)" "thrust_gain_range=(1.0,1.0)" "beam_width_range=(1.0,1.0)"
 demo: $(STAMP)
 	mkdir -p results
-	$(PY) -m husky_gym.locomotion.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
-	$(PY) -m husky_gym.locomotion.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
+	$(PY) -m husky_gym.training.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
+	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
-	$(PY) train.py --algo ppo --env HuskyNarrowPath-v1 --timesteps $(DEMO_STEPS) --run-dir results/demo_runs --no-progress-bar --verbose 0
-	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPath-v1_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --eval-freq 100000 --eval-episodes 10 --run-dir results/demo_runs --no-progress-bar --verbose 0
+	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 
 test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py

@@ -1,10 +1,14 @@
-"""Env steps per second and the overhead ratio against bare physics, for each registered id.
+"""Env steps per second of the batched Husky envs against the physics limit, and Ant-v5 beside.
 
-    python benchmarks/env_step_rate.py [--steps 3000] [--repeats 5]
+    python benchmarks/env_step_rate.py [--robots 1 16 64 256] [--steps 20000] [--repeats 3]
 
-ratio = (frame_skip x bare mj_step time) / (env.step time), measured in the same run, for our
-ids and for Gymnasium's Ant-v5 (1.0 would mean no overhead at all). Also: `import husky_gym` +
-`gym.make` time in a fresh process, and resident memory per extra env instance.
+For each id (HuskyNarrowPath-v1, HuskyNarrowPathPush-v2), base thrust (none, mpc) and number of
+robots N: aggregate env steps/s (N robots x steps / wall time; N = 1 is ``gym.make``, N > 1
+``gym.make_vec``'s native vector env), with one and two MuJoCo threads, random actions, the
+median of ``--repeats``. ratio = N x frame_skip x (single-threaded bare ``mj_step`` time,
+measured in the same run) / (batched step time): 1.0 means no overhead beyond the physics, above
+1 needs the threads. Resident memory per robot from the process's growth when the env is made
+and stepped. Gymnasium's Ant-v5, single and in its SyncVectorEnv of 16, in the same run.
 """
 
 from __future__ import annotations
@@ -12,47 +16,17 @@ from __future__ import annotations
 import argparse
 import resource
 import statistics
-import subprocess
-import sys
 import time
 
 import gymnasium as gym
-import mujoco
 import numpy as np
-from mj_step_rate import steps_per_second  # this folder: the same bare-step timing
+from mj_step_rate import ant_model, steps_per_second  # this folder: the same bare-step timing
 
 import husky_gym  # noqa: F401
-from husky_gym.envs import ENV_IDS
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import RobotParams, SceneParams
 
-
-def _bare_step_s(model: mujoco.MjModel, steps: int, repeats: int) -> float:
-    return 1.0 / steps_per_second(model, steps, repeats)
-
-
-def _env_step_s(env: gym.Env, steps: int, repeats: int, seed: int = 0) -> float:
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (steps,) + env.action_space.shape).astype(np.float32)
-    samples = []
-    for r in range(repeats):
-        env.reset(seed=r)
-        start = time.perf_counter()
-        for a in actions:
-            _, _, terminated, truncated, _ = env.step(a)
-            if terminated or truncated:
-                env.reset()
-        samples.append((time.perf_counter() - start) / steps)
-    return statistics.median(samples)
-
-
-def _fresh_import_s(env_id: str) -> float:
-    code = ("import time; t = time.perf_counter(); import gymnasium as gym, husky_gym; "
-            f"gym.make('{env_id}'); print(time.perf_counter() - t); import sys; "
-            "print(int(any(m in sys.modules for m in ('torch', 'stable_baselines3'))))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.split()
-    if out[1] != "0":
-        print("warning: the env path imported torch or stable_baselines3")
-    return float(out[0])
+ENVS = ("HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2")
 
 
 def _rss_mb() -> float:
@@ -67,32 +41,64 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _rate(env, n: int, batch_steps: int, repeats: int) -> float:
+    """Aggregate robot steps/s, median of ``repeats`` runs of ``batch_steps`` env steps."""
+    vector = isinstance(env, gym.vector.VectorEnv)
+    space = env.action_space
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (batch_steps, *space.shape)).astype(np.float32)
+    rates = []
+    for r in range(repeats):
+        env.reset(seed=r)
+        start = time.perf_counter()
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if not vector and (terminated or truncated):
+                env.reset()
+        rates.append(n * batch_steps / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--robots", type=int, nargs="+", default=[1, 16, 64, 256])
+    parser.add_argument("--steps", type=int, default=20_000, help="robot steps per repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args()
-    rows = []
-    for env_id in [*sorted(ENV_IDS), "Ant-v5"]:
-        env = gym.make(env_id)
-        base = env.unwrapped
-        model = base.sim.model if hasattr(base, "sim") else base.model
-        frame_skip = base.config.frame_skip if hasattr(base, "config") else base.frame_skip
-        bare = _bare_step_s(model, 20 * args.steps, args.repeats)
-        step = _env_step_s(env, args.steps, args.repeats)
-        rows.append((env_id, 1.0 / step, frame_skip * bare / step))
-        env.close()
-    print(f"{'env':<24} {'steps/s':>9} {'ratio':>6}")
-    for env_id, rate, ratio in rows:
-        print(f"{env_id:<24} {rate:>9.0f} {ratio:>6.2f}")
-    imports = [_fresh_import_s("HuskyNarrowPath-v1") for _ in range(args.repeats)]
-    print(f"import husky_gym + gym.make in a fresh process: {statistics.median(imports):.3f} s "
-          f"(median of {args.repeats})")
-    before = _rss_mb()
-    extra = [gym.make("HuskyNarrowPath-v1") for _ in range(10)]
-    for env in extra:
-        env.reset(seed=0)
-    print(f"resident memory per extra env: {(_rss_mb() - before) / len(extra):.2f} MB")
+
+    beam = build_model(RobotParams(), SceneParams(name="beam"))
+    mj_s = 1.0 / steps_per_second(beam, 20_000, 5)
+    print(f"bare mj_step, beam model, one thread: {mj_s * 1e6:.1f} us")
+    print(f"{'env':<24} {'base':<5} {'N':>4} {'threads':>7} {'steps/s':>9} {'ratio':>6} "
+          f"{'MB/robot':>8}")
+    for env_id in ENVS:
+        for base in ("none", "mpc"):
+            for n in args.robots:
+                for threads in (args.threads if n > 1 else [1]):
+                    before = _rss_mb()
+                    if n == 1:
+                        env = gym.make(env_id, base_thrust=base)
+                    else:
+                        env = gym.make_vec(env_id, num_envs=n, base_thrust=base,
+                                           vectorization_mode="vector_entry_point",
+                                           threads=threads)
+                    frame_skip = env.unwrapped.config.frame_skip
+                    rate = _rate(env, n, max(args.steps // n, 20), args.repeats)
+                    memory = (_rss_mb() - before) / n
+                    ratio = rate * frame_skip * mj_s
+                    print(f"{env_id:<24} {base:<5} {n:>4} {threads:>7} {rate:>9.0f} "
+                          f"{ratio:>6.2f} {memory:>8.2f}", flush=True)
+                    env.close()
+    ant_s = 1.0 / steps_per_second(ant_model(), 20_000, 5)
+    ant = gym.make("Ant-v5")
+    rate = _rate(ant, 1, args.steps, args.repeats)
+    print(f"{'Ant-v5':<24} {'-':<5} {1:>4} {1:>7} {rate:>9.0f} {rate * 5 * ant_s:>6.2f}")
+    ants = gym.vector.SyncVectorEnv([lambda: gym.make("Ant-v5") for _ in range(16)])
+    rate = _rate(ants, 16, args.steps // 16, args.repeats)
+    print(f"{'Ant-v5 SyncVectorEnv':<24} {'-':<5} {16:>4} {1:>7} {rate:>9.0f} "
+          f"{rate * 5 * ant_s:>6.2f}")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ HuskyNarrowPath-v1: &narrowpath
 # with the 3 cm scale and log_std -3.5 fell from 80 % to 20-30 % evaluation success by 240k
 # steps while the 1 cm one rose to 80-90 %. The same recipe on top of the roll PID
 # (base_thrust: pid, 1.2M steps) is the README's pid-residual comparison.
-HuskyNarrowPathPush-v2: &push
+HuskyNarrowPathPush-v1: &push
   <<: *husky-ppo
   n_timesteps: !!float 6e5
   env_kwargs:
@@ -46,9 +46,15 @@ HuskyNarrowPathPush-v2: &push
     beam_width_range: [0.9, 1.1]
     residual_scale: [0.01, 0.01, 0.01]
 
+# The pushed narrow path on the native vector env: the same recipe over 16 robots, rollouts of
+# 16 x 128 = 2048 steps as before (husky_gym/agents/ppo-narrowpath-push-v2).
+HuskyNarrowPathPush-v2:
+  <<: *push
+  n_envs: 16
+  n_steps: 128
+
 # The ids as released (their observation's previous_action lags one step) train as their newer
 # versions; HuskyNarrowPathPush-v0 as the narrow path.
 HuskyWalk-v0: *husky-ppo
 HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
-HuskyNarrowPathPush-v1: *push

@@ -24,10 +24,6 @@ ALLOWED = {
 }
 
 
-# Command-line entry points compose the layers below them on purpose (they run MuJoCo).
-ENTRY_POINTS = {"locomotion/walk.py"}
-
-
 def _imports(path: Path) -> set[str]:
     tree = ast.parse(path.read_text(), filename=str(path))
     found: set[str] = set()
@@ -40,8 +36,7 @@ def _imports(path: Path) -> set[str]:
 
 
 def _modules(layer: str) -> list[Path]:
-    paths = sorted((PACKAGE / layer).glob("**/*.py"))
-    return [p for p in paths if p.relative_to(PACKAGE).as_posix() not in ENTRY_POINTS]
+    return sorted((PACKAGE / layer).glob("**/*.py"))
 
 
 @pytest.mark.parametrize("layer", [p for p in PURE if (PACKAGE / p).is_dir()])

@@ -25,28 +25,15 @@ _RIGHT_SIDE = np.array([1.0, -1.0, 1.0, -1.0])
 N_FEET = 4
 
 
-def _points(parameter: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
-    """``value`` as a finite float array of shape (3,) or (N, 3) (or exactly ``shape``)."""
+def _finite(parameter: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """``value`` as a finite float array of exactly ``shape``, or of (3,) or (N, 3) points."""
+    expected = "(3,) or (N, 3)" if shape is None else f"{shape}"
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{parameter} must be numbers of shape (3,) or (N, 3)") from exc
-    if shape is not None and a.shape != shape:
-        raise ValueError(f"{parameter} must have shape {shape}, got shape {a.shape}")
-    if a.ndim not in (1, 2) or a.shape[-1] != 3:
-        raise ValueError(f"{parameter} must have shape (3,) or (N, 3), got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{parameter} must be finite")
-    return a
-
-
-def _finite(parameter: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{parameter} must be numbers of shape {shape}") from exc
-    if a.shape != shape:
-        raise ValueError(f"{parameter} must have shape {shape}, got shape {a.shape}")
+        raise ValueError(f"{parameter} must be numbers of shape {expected}") from exc
+    if (a.shape != shape) if shape is not None else (a.ndim not in (1, 2) or a.shape[-1] != 3):
+        raise ValueError(f"{parameter} must have shape {expected}, got shape {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError(f"{parameter} must be finite")
     return a
@@ -72,8 +59,8 @@ def inverted_pendulum_roll(com_world: object, support_world: object) -> float | 
     Returns (N,), or a float for (3,) inputs. Positive when the CoM lies on the -y side of the
     support point, the same sign as a positive trunk roll (left side up).
     """
-    com = _points("com_world", com_world)
-    support = _points("support_world", support_world, com.shape)
+    com = _finite("com_world", com_world)
+    support = _finite("support_world", support_world, com.shape)
     d = com - support
     lean = _lean(d[..., 1].reshape(-1), d[..., 2].reshape(-1))
     return float(lean[0]) if com.ndim == 1 else lean
@@ -92,11 +79,11 @@ def inverted_pendulum_roll_rate(com_world: object, com_velocity: object, support
     legs is not the trunk's roll rate: a push moves the CoM sideways over the feet while the
     trunk rotates much less.
     """
-    com = _points("com_world", com_world)
+    com = _finite("com_world", com_world)
     shape = com.shape
-    d = com - _points("support_world", support_world, shape)
-    v = _points("com_velocity", com_velocity, shape) \
-        - _points("support_velocity", support_velocity, shape)
+    d = com - _finite("support_world", support_world, shape)
+    v = _finite("com_velocity", com_velocity, shape) \
+        - _finite("support_velocity", support_velocity, shape)
     rate = _lean_rate(d[..., 1], d[..., 2], v[..., 1], v[..., 2])
     return float(rate) if com.ndim == 1 else rate
 
@@ -130,11 +117,11 @@ def support_lean(com_world: object, com_velocity: object, feet_world: object,
     mean of the support feet to the CoM (``inverted_pendulum_roll``), and its rate from the CoM
     velocity relative to the support feet's mean velocity (``inverted_pendulum_roll_rate``).
     """
-    com = _points("com_world", com_world)
+    com = _finite("com_world", com_world)
     if com.ndim != 2:
         raise ValueError(f"com_world must have shape (N, 3), got shape {com.shape}")
     n = com.shape[0]
-    com_v = _points("com_velocity", com_velocity, (n, 3))
+    com_v = _finite("com_velocity", com_velocity, (n, 3))
     feet = _finite("feet_world", feet_world, (n, N_FEET, 3))
     feet_v = _finite("feet_velocity", feet_velocity, (n, N_FEET, 3))
     on = np.asarray(stance)

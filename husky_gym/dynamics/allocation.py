@@ -260,15 +260,6 @@ class ThrusterAllocation:
         forces = self._solve_rows(rows, tables)
         return forces[0] if w.ndim == 1 else forces
 
-    def allocate_unchecked(self, wrench: np.ndarray) -> np.ndarray:
-        """``allocate(wrench)`` with the default priority, for a finite (3,) float array.
-
-        No validation: for callers that build the wrench themselves every control tick (the
-        environments). Same result as ``allocate``, to the bit.
-        """
-        tables = self._cache.get(DEFAULT_PRIORITY) or self._tables(DEFAULT_PRIORITY)
-        return self._solve(wrench, tables)
-
     def _solve_rows(self, w: np.ndarray, tables: tuple) -> np.ndarray:
         """Optimal forces (N, 4) for a finite (N, 3) float array, N >= 1, with entries at most
         1e12 in size (``allocate`` scales larger ones down).
@@ -321,44 +312,6 @@ class ThrusterAllocation:
         best = np.argmin(np.where(ties, spread, np.inf), axis=1)
         forces[rows] = cand[np.arange(len(rows)), best]
         return forces
-
-    def _solve(self, w: np.ndarray, tables: tuple) -> np.ndarray:
-        (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
-         gain_free, base0_free, base1_free) = tables
-        fmax = self._fmax
-        w0, w1, w2 = w.tolist()
-        big = max(abs(w0), abs(w1), abs(w2))
-        if big > _HUGE:  # the box is below rounding next to such a request: keep its direction
-            w = w * (_HUGE / big)
-        pw = p * w
-        c = float(equal_dir @ pw) / equal_norm2 if equal_norm2 > 0.0 else 0.0
-        c = min(max(c, 0.0), fmax)
-        lo, hi = -self._box_tol, fmax + self._box_tol
-
-        # All four free (pattern 0): if that solution lies in the box it is the optimum, since it
-        # is optimal, and the closest to equal sharing, over all of R^4. The common case.
-        f = (base0_free + c * base1_free + gain_free @ pw).tolist()
-        if min(f) >= lo and max(f) <= hi:
-            # np.clip's rule on floats: a value moves only when strictly outside.
-            return np.array([0.0 if v < 0.0 else (fmax if v > fmax else v) for v in f])
-
-        # The free forces are affine in (c, pw): f = base0 + c base1 + K pw, per pattern.
-        cand = base0 + c * base1 + (gain @ pw).reshape(-1, N_THRUSTERS)
-        # In the box iff no EDF is out: each row of four bools read as one uint32 is then 0
-        # (a reduction along an axis of length 4 costs several times more).
-        out = (cand < lo) | (cand > hi)
-        inside = np.flatnonzero(out.view(np.uint32).ravel() == 0)
-        cand = cand[inside]
-        np.clip(cand, 0.0, fmax, out=cand)
-        r = cand @ weighted_b.T - pw
-        resid = np.sqrt(np.einsum("ij,ij->i", r, r))
-        # Candidates whose error differs only by rounding are the same optimum: pick the one
-        # closest to equal sharing among them.
-        scale = float(np.sqrt(pw @ pw)) + box_scale
-        ties = resid <= resid.min() + _TIE_TOL * max(scale, 1.0)
-        d = cand - c
-        spread = np.einsum("ij,ij->i", d, d)
-        return cand[np.argmin(np.where(ties, spread, np.inf))]
 
     def _priority_key(self, priority: object) -> _PriorityKey:
         p = _array("priority", priority, (3,))

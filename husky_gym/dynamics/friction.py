@@ -202,8 +202,7 @@ def cone_metrics(
     the force reaches the cone, and adds up to 1 more for sliding; 2 at most. A foot is a
     violation when it is in contact and u >= violation_utilisation or slip >= violation_slip.
     Feet out of contact have zero utilisation, slip, cost and no violation. Every operation is
-    elementwise per foot (the same IEEE operations as ``cone_metrics_unchecked``'s float loop),
-    so a batch's robot k is, to the bit, robot k alone.
+    elementwise per foot, so a batch's robot k is, to the bit, robot k alone.
     """
     p = ConeMetricParams() if params is None else params
     normal = _normal(normal_n)
@@ -214,39 +213,8 @@ def cone_metrics(
     in_contact, u = _utilisation(normal, t_mag, friction, p.min_normal_n)
     slip = _slip(v, in_contact)
     margin = p.utilisation_margin
-    # min/max round -0.0 to 0.0 where the float loop keeps it; the cost adds a slip part that
-    # is never -0.0, which makes both +0.0.
+    # Where the ramp is -0.0 the cost is still +0.0: the slip part added is never -0.0.
     ramp = np.minimum(np.maximum((u - margin) / (1.0 - margin), 0.0), 1.0)
     cost = ramp + np.minimum(slip / p.slip_speed_ref_mps, 1.0)
     violation = in_contact & ((u >= p.violation_utilisation) | (slip >= p.violation_slip_mps))
     return ConeMetrics(in_contact, u, slip, cost, violation)
-
-
-def cone_metrics_unchecked(normal: np.ndarray, t_mag: np.ndarray, v: np.ndarray,
-                           mu: float | np.ndarray, p: ConeMetricParams) -> ConeMetrics:
-    """``cone_metrics`` without validation: finite (n,) normal forces and tangential
-    magnitudes >= 0, (n, 3) velocities, mu > 0 (a float or (n,)); the same result.
-
-    The env calls this every step with four feet, where numpy's per-call cost outweighs the
-    arithmetic; so the per-foot formulas run on floats (the same IEEE operations as the
-    vectorised form, hence the same bits). np.hypot stays vectorised: it rounds differently
-    from math.hypot.
-    """
-    horizontal = np.hypot(v[:, 0], v[:, 1]).tolist()
-    per_foot = isinstance(mu, np.ndarray) and mu.ndim
-    mus = mu.tolist() if per_foot else [float(mu)] * len(horizontal)
-    min_normal, margin = p.min_normal_n, p.utilisation_margin
-    width, slip_ref = 1.0 - margin, p.slip_speed_ref_mps
-    violation_u, violation_slip = p.violation_utilisation, p.violation_slip_mps
-    contact, utilisation, slip, cost, violation = [], [], [], [], []
-    for f_n, f_t, speed, m in zip(normal.tolist(), t_mag.tolist(), horizontal, mus):
-        touching = f_n >= min_normal
-        u = f_t / (m * f_n) if touching else 0.0
-        s = speed if touching else 0.0
-        contact.append(touching)
-        utilisation.append(u)
-        slip.append(s)
-        cost.append(min(max((u - margin) / width, 0.0), 1.0) + min(s / slip_ref, 1.0))
-        violation.append(touching and (u >= violation_u or s >= violation_slip))
-    return ConeMetrics(np.array(contact, dtype=bool), np.array(utilisation), np.array(slip),
-                       np.array(cost), np.array(violation, dtype=bool))

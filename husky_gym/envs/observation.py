@@ -64,17 +64,6 @@ class ObservationLayout:
         self.low = np.concatenate([np.full(g.size, g.bound[0]) for g in groups])
         self.high = np.concatenate([np.full(g.size, g.bound[1]) for g in groups])
 
-    def assemble(self, parts: dict[str, np.ndarray]) -> np.ndarray:
-        """One observation vector from the groups, in layout order (not yet clipped)."""
-        return np.concatenate([np.asarray(parts[g.name], dtype=np.float64).ravel()
-                               for g in self.groups])
-
-    def pack(self, parts: tuple) -> np.ndarray:
-        """``assemble`` for the groups' values already in layout order, each a float array or a
-        sequence of floats (bools count as 0/1): one concatenation, no per-group conversion.
-        The env's per-step path; sizes are not checked here."""
-        return np.concatenate(parts, dtype=np.float64)
-
     def clip(self, observation: np.ndarray) -> np.ndarray:
         # np.minimum/np.maximum: np.clip's result (NaN included) at a third of the call cost.
         return np.minimum(np.maximum(observation, self.low), self.high)

@@ -420,12 +420,6 @@ class LegKinematics:
             pa = pa * np.where(row_peak > _HUGE, _HUGE / np.maximum(row_peak, _HUGE), 1.0)
         return self._inverse(pa)
 
-    def inverse_unchecked(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
-        """:meth:`inverse` without its input check, for a finite float array (..., 3) whose
-        coordinates are below 1e100 m; the same result. :meth:`inverse` costs one reduction
-        more and serves every caller."""
-        return self._inverse(p)
-
     def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
         x, y, z = pa[..., 0], pa[..., 1], pa[..., 2]
         if self._hf_mid == 0.0:

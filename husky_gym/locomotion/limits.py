@@ -325,12 +325,6 @@ class RateLimiter:
             )
         return self._limit(target)
 
-    def limit_unchecked(self, q_target: FloatArray) -> FloatArray:
-        """``self(q_target)`` without its input check, for a finite float array of the joint
-        shape after :meth:`reset`; the same result. ``self(q_target)`` costs one finiteness
-        check more and serves every caller."""
-        return self._limit(q_target)
-
     def _limit(self, q_target: FloatArray) -> FloatArray:
         """The limit for a trusted target (finite, of the joint shape, after a reset)."""
         prev, step = self._prev, self._step

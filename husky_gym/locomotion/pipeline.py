@@ -219,14 +219,6 @@ class LegPipeline:
                 raise ValueError("residual_m must be finite (no NaN or inf)")
         return self._step(residual, offset, heading, speed)
 
-    def step_unchecked(self, residual_m: np.ndarray | None, path_offset_m: Any,
-                       path_heading_rad: Any, rate: Any = 1.0) -> FloatArray:
-        """:meth:`step` without its input checks, for inputs already of the right shapes
-        ((N, 4, 3) or None, three (N,) float arrays) and finite, rates >= 0; the same result."""
-        return self._step(residual_m, np.broadcast_to(path_offset_m, (self.n,)),
-                          np.broadcast_to(path_heading_rad, (self.n,)),
-                          np.broadcast_to(rate, (self.n,)))
-
     def _step(self, residual: FloatArray | None, offset: FloatArray, heading: FloatArray,
               rate: FloatArray) -> FloatArray:
         self._t += self.control_dt * rate

@@ -79,6 +79,7 @@ RUN_INDEPENDENT = ("vec_env", "sim_threads", "device", "threads", "progress_bar"
 _COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads",
            "sim_threads")
 VEC_ENVS = ("native", "dummy", "subproc")
+_MAX_EVAL_ROBOTS = 16
 _EVAL_SEED_OFFSET = 10_000
 
 
@@ -585,8 +586,10 @@ def _build(plan: _Plan) -> tuple[Any, Any, Any]:
     seed = session_seed(args.seed, start)
     env = _make_envs(args.env, args.vec_env, params.n_envs, params.env_kwargs, seed,
                      args.sim_threads)
-    eval_env = _make_envs(args.env, args.vec_env, 1, params.env_kwargs,
-                          seed + _EVAL_SEED_OFFSET)
+    # The native vector env runs an evaluation's episodes side by side (up to 16 at once).
+    eval_robots = min(args.eval_episodes, _MAX_EVAL_ROBOTS) if args.vec_env == "native" else 1
+    eval_env = _make_envs(args.env, args.vec_env, eval_robots, params.env_kwargs,
+                          seed + _EVAL_SEED_OFFSET, args.sim_threads)
     try:
         if params.normalize is not None:
             if plan.state is not None:

@@ -1,4 +1,10 @@
-"""The per-step fast paths give the validated (or former vectorised) results to the bit."""
+"""The per-step code gives, to the bit, what plainer forms of the same computation give.
+
+The batched allocation, forward map, cone metrics, gait blend weight and path placement against
+the formulas as first written, row by row; the observation clip against np.clip; the sim
+adapter's contact scan and readings against their numpy and MuJoCo forms. Also the divergence
+check of the sim adapter.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,7 @@ import numpy as np
 import pytest
 
 from husky_gym.dynamics.allocation import DEFAULT_PRIORITY, ThrusterAllocation
-from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics, cone_metrics_unchecked
+from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import LegPipeline, _smoothstep
@@ -58,20 +64,7 @@ def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("tilt", [0.0, 20.0])
-def test_unchecked_allocation_is_the_validated_one_and_the_full_enumeration(tilt: float) -> None:
-    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt))
-    rng = np.random.default_rng(0)
-    wrenches = rng.uniform(-1, 1, (400, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0]
-    wrenches[:50] *= 0.1  # mostly inside the box
-    wrenches[50] = [1e300, 1e299, 0.0]
-    for w in wrenches:
-        fast = alloc.allocate_unchecked(w.copy())
-        assert _same(fast, alloc.allocate(w))
-        assert _same(fast, _enumerated(alloc, w))
-
-
-@pytest.mark.parametrize("tilt", [0.0, 20.0])
-def test_batched_allocation_is_the_unchecked_one_row_by_row(tilt: float) -> None:
+def test_batched_allocation_is_the_full_enumeration_row_by_row(tilt: float) -> None:
     alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt))
     rng = np.random.default_rng(10)
     wrenches = rng.uniform(-1, 1, (600, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0]
@@ -80,8 +73,9 @@ def test_batched_allocation_is_the_unchecked_one_row_by_row(tilt: float) -> None
     wrenches[260:264] = [[0.0, 0.0, 0.0], [1e300, 1e299, 0.0], [1e13, -5.0, 1.0], [-50, 0, 0]]
     batch = alloc.allocate(wrenches)
     for w, row in zip(wrenches, batch, strict=True):
-        assert _bits(alloc.allocate_unchecked(w.copy()), row)
         assert _bits(_enumerated(alloc, w), row)
+    for w, row in zip(wrenches[::50], batch[::50], strict=True):
+        assert _bits(alloc.allocate(w), row)  # a (3,) request is its row
 
 
 def test_batched_forward_map_is_the_single_robot_product() -> None:
@@ -95,30 +89,20 @@ def test_batched_forward_map_is_the_single_robot_product() -> None:
 
 # -- friction ----------------------------------------------------------------------------------
 
-def test_unchecked_cone_metrics_match_the_validated_and_vectorised_forms() -> None:
-    rng = np.random.default_rng(1)
-    params = ConeMetricParams()
-    for _ in range(300):
-        normal = rng.uniform(-1, 20, 4) * (rng.random(4) < 0.8)
-        tangential = rng.uniform(0, 12, 4)
-        v = rng.normal(0, 0.05, (4, 3))
-        for mu in (0.6, rng.uniform(0.3, 1.0, 4)):
-            fast = cone_metrics_unchecked(normal, tangential, v, mu, params)
-            checked = cone_metrics(normal, tangential, v, mu, params)
-            # The former vectorised formulas.
-            contact = normal >= params.min_normal_n
-            u = np.where(contact, tangential / (mu * np.where(contact, normal, 1.0)), 0.0)
-            slip = np.where(contact, np.hypot(v[:, 0], v[:, 1]), 0.0)
-            ramp = (u - params.utilisation_margin) / (1.0 - params.utilisation_margin)
-            cost = np.minimum(np.maximum(ramp, 0.0), 1.0) + np.minimum(
-                slip / params.slip_speed_ref_mps, 1.0)
-            violation = contact & ((u >= params.violation_utilisation)
-                                   | (slip >= params.violation_slip_mps))
-            for a, b, c in zip(fast, checked, (contact, u, slip, cost, violation), strict=True):
-                assert _same(a, b) and _same(a, c)
+def _former_cone_metrics(normal, tangential, v, mu, params: ConeMetricParams):
+    """The vectorised formulas as first written."""
+    contact = normal >= params.min_normal_n
+    u = np.where(contact, tangential / (mu * np.where(contact, normal, 1.0)), 0.0)
+    slip = np.where(contact, np.hypot(v[..., 0], v[..., 1]), 0.0)
+    ramp = (u - params.utilisation_margin) / (1.0 - params.utilisation_margin)
+    cost = np.minimum(np.maximum(ramp, 0.0), 1.0) + np.minimum(
+        slip / params.slip_speed_ref_mps, 1.0)
+    violation = contact & ((u >= params.violation_utilisation)
+                           | (slip >= params.violation_slip_mps))
+    return contact, u, slip, cost, violation
 
 
-def test_batched_cone_metrics_are_the_unchecked_ones_row_by_row() -> None:
+def test_batched_cone_metrics_are_the_former_formulas() -> None:
     rng = np.random.default_rng(12)
     n = 200
     normal = rng.uniform(-1, 20, (n, 4)) * (rng.random((n, 4)) < 0.8)
@@ -130,50 +114,14 @@ def test_batched_cone_metrics_are_the_unchecked_ones_row_by_row() -> None:
     mu_robot, mu_foot = rng.uniform(0.3, 1.0, n), rng.uniform(0.3, 1.0, (n, 4))
     for params in (ConeMetricParams(), ConeMetricParams(utilisation_margin=0.0,
                                                         violation_utilisation=0.5)):
-        for mu, row_mu in ((0.6, lambda k: 0.6), (mu_robot, lambda k: float(mu_robot[k])),
-                           (mu_foot, lambda k: mu_foot[k])):
-            batch = cone_metrics(normal, tangential, v, mu, params)
-            for k in range(n):
-                fast = cone_metrics_unchecked(normal[k], tangential[k], v[k], row_mu(k), params)
-                for a, b in zip(fast, batch, strict=True):
-                    assert _bits(a, b[k])
+        for mu, former_mu in ((0.6, 0.6), (mu_robot, mu_robot[:, None]), (mu_foot, mu_foot)):
+            got = cone_metrics(normal, tangential, v, mu, params)
+            former = _former_cone_metrics(normal, tangential, v, former_mu, params)
+            for a, b in zip(got, former, strict=True):
+                assert _bits(a, b)
 
 
 # -- leg pipeline ------------------------------------------------------------------------------
-
-def test_unchecked_ik_and_rate_limit_match_the_validated_ones() -> None:
-    pipeline = LegPipeline(gait("trot"), ROBOT, DT, 2.0)
-    kin, limiter = pipeline.kinematics, pipeline.limiter
-    rng = np.random.default_rng(2)
-    for scale in (0.05, 0.3, 1.0):  # reachable, some out of reach, mostly out of reach
-        for _ in range(100):
-            p = np.array([0.0, 0.0, -0.45]) + rng.normal(0, scale, (8, 4, 3))  # 8 robots
-            q, ok = kin.inverse(p)
-            q_fast, ok_fast = kin.inverse_unchecked(p)
-            assert _same(q, q_fast) and _same(ok, ok_fast)
-    limiter.reset(np.zeros((8, 4, 3)))
-    twin = pipeline.limiter.__class__(DT, limiter.max_rate, limiter.lower, limiter.upper,
-                                      q0=np.zeros((8, 4, 3)))
-    for _ in range(50):
-        target = rng.normal(0, 1.0, (8, 4, 3))
-        assert _same(limiter(target), twin.limit_unchecked(target))
-
-
-@pytest.mark.parametrize("name", ["trot", "walk", "narrow_trot"])
-def test_unchecked_pipeline_step_is_the_checked_one(name: str) -> None:
-    a = LegPipeline(gait(name), ROBOT, DT, 3.0, n=3)
-    b = LegPipeline(gait(name), ROBOT, DT, 3.0, n=3)
-    a.reset()
-    b.reset()
-    rng = np.random.default_rng(3)
-    for k in range(400):
-        residual = None if k % 3 == 0 else rng.uniform(-0.05, 0.05, (3, 4, 3))
-        offset, heading = rng.normal(0, 0.02, 3), rng.normal(0, 0.05, 3)
-        rate = rng.uniform(0.0, 2.0, 3)
-        assert _same(a.step(residual, offset, heading, rate),
-                     b.step_unchecked(residual, offset, heading, rate))
-        assert _same(a.reachable, b.reachable) and _same(a.foot_targets, b.foot_targets)
-
 
 def test_line_weight_is_the_blend_weight() -> None:
     scheduler = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0).scheduler
@@ -219,18 +167,11 @@ def test_path_placement_matches_the_vectorised_update() -> None:
 # -- observation -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("on_path", [False, True])
-def test_pack_is_assemble(on_path: bool) -> None:
+def test_observation_clip_is_np_clip(on_path: bool) -> None:
     layout = ObservationLayout(observation_groups(15, on_path))
-    rng = np.random.default_rng(5)
-    parts = {g.name: rng.normal(size=g.size) for g in layout.groups}
-    parts["foot_contacts"] = rng.random(4) < 0.5
-    parts["gait_phase"] = (0.3, 0.7)
-    ordered = tuple(parts[g.name] for g in layout.groups)
-    packed = layout.pack(ordered)
-    expected = layout.assemble({**parts, "foot_contacts": parts["foot_contacts"].astype(float)})
-    assert _same(packed, expected)
-    wide = packed * 100.0
-    assert _same(layout.clip(wide), np.clip(wide, layout.low, layout.high))
+    wide = np.random.default_rng(5).normal(0.0, 100.0, (3, layout.size))
+    wide[1, ::7] = np.nan
+    assert _bits(layout.clip(wide), np.clip(wide, layout.low, layout.high))
 
 
 # -- sim adapter -------------------------------------------------------------------------------

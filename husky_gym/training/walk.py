@@ -1,14 +1,17 @@
-"""Run the open-loop Bezier gait on the MuJoCo model, with or without the roll PID on the EDFs.
+"""Walk the open-loop Bezier gait in the env, with or without the roll PID on the EDFs.
 
-    python -m husky_gym.locomotion.walk --scene {flat,beam} --thrust {none,pid} --seconds 10 \
-        [--gait trot|pace|walk|narrow_trot] [--plots DIR]
+    python -m husky_gym.training.walk --scene {flat,beam} --thrust {none,pid} --seconds 10 \
+        [--gait trot|pace|walk|narrow_trot] [--beam-width M] [--plots DIR]
 
-Prints one JSON line: distance_m, duration_s, fell (and failure: why), max_abs_roll_deg,
-rms_roll_deg, self_contacts (most at once), min_foot_normal_force_n (lowest normal force of a
-foot in mid-stance, 20-80 % of its stance, after the first gait cycle), mean_thrust_n, and the
-joint sweeps (peak-to-peak, deg, mean over legs) over the whole gait and over stance only.
-With --plots it writes the thesis-style figures (roll error, foot normal forces, thrust, joint
-angles, CoM position against time) and a snapshot from the tracking camera half way through.
+The walk is an episode of ``HuskyWalk-v1`` (flat) or ``HuskyNarrowPath-v1`` (beam): the
+open-loop policy (zero action, every EDF off) or the ``pid`` policy, so it ends as an episode
+of the env does (``info["failure"]``). Prints one JSON line: distance_m, duration_s, fell (and
+failure: why), max_abs_roll_deg, rms_roll_deg, self_contacts (most at once, read after each
+control step), min_foot_normal_force_n (lowest normal force of a foot in mid-stance, 20-80 %
+of its stance, after the first gait cycle), mean_thrust_n, and the joint sweeps (peak-to-peak,
+deg, mean over legs) over the whole gait and over stance only. With --plots it writes the
+thesis-style figures (roll error, foot normal forces, thrust, joint angles, CoM position
+against time) and a snapshot from the tracking camera half way through.
 """
 
 from __future__ import annotations
@@ -18,22 +21,18 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
-from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
-from husky_gym.locomotion.gaits import GAITS, gait
-from husky_gym.locomotion.pipeline import LegPipeline
+import husky_gym  # noqa: F401  (registers the ids)
+from husky_gym import policies
+from husky_gym.envs.config import DEFAULT_GAIT
+from husky_gym.locomotion.gaits import GAITS, GaitTable, gait
 from husky_gym.robot import names
-from husky_gym.robot.model import build_model
-from husky_gym.robot.params import SCENES, RobotParams, SceneParams
-from husky_gym.sim import HuskySim
+from husky_gym.robot.params import SCENES, SceneParams
 
 THRUST_MODES = ("none", "pid")
-DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
-CONTROL_DT_S = 0.01  # 100 Hz, as the gait and PID run on the robot
-MIN_TRUNK_CLEARANCE_M = 0.3  # trunk this close to its support surface: fallen
-MAX_ROLL_RAD = np.radians(60.0)
-BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
+ENV_OF_SCENE = {"flat": "HuskyWalk-v1", "beam": "HuskyNarrowPath-v1"}
 # Only mid-stance counts for the minimum foot force: touch-down and lift-off pass through zero.
 _MID_STANCE = (0.2, 0.8)
 
@@ -56,88 +55,71 @@ class WalkLog:
         return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "snapshot"}
 
 
-def _mid_stance(pipeline: LegPipeline) -> np.ndarray:
-    """(4,) feet well inside their scheduled stance in the gait (half steps excluded)."""
-    table = pipeline.scheduler.table
-    if table is None or pipeline.timing.block[0] < 0:
+def _mid_stance(table: GaitTable, info: dict, t: float) -> np.ndarray:
+    """(4,) feet well inside their scheduled stance in the gait (the start half step, before
+    the first cycle, excluded)."""
+    if t < table.period_s / 2.0:
         return np.zeros(4, dtype=bool)
-    since_touchdown = (pipeline.phase[0] - np.asarray(table.phase) - (1 - table.duty)) % 1.0
+    since_touchdown = (info["gait_phase"] - np.asarray(table.phase) - (1 - table.duty)) % 1.0
     frac = since_touchdown / table.duty
-    return pipeline.stance[0] & (frac > _MID_STANCE[0]) & (frac < _MID_STANCE[1])
-
-
-def _failure(sim: HuskySim, scene: SceneParams) -> str | None:
-    if not sim.state_is_finite():
-        return "physics_diverged"
-    support = scene.support_height_m
-    if sim.trunk_position()[2] < support + MIN_TRUNK_CLEARANCE_M:
-        return "trunk_low"
-    if abs(sim.trunk_rpy()[0]) > MAX_ROLL_RAD:
-        return "roll_limit"
-    if scene.name == "beam" and sim.foot_positions_world()[:, 2].min() < support - BEAM_DROP_M:
-        return "left_beam"
-    return None
+    return info["stance"] & (frac > _MID_STANCE[0]) & (frac < _MID_STANCE[1])
 
 
 def walk(scene: str = "flat", thrust: str = "pid", seconds: float = 10.0,
-         gait_name: str | None = None, robot: RobotParams | None = None,
-         scene_params: SceneParams | None = None,
+         gait_name: str | None = None, beam_width_m: float = SceneParams.beam_width_m,
          snapshot_at_s: float | None = None) -> tuple[dict, WalkLog]:
-    """Walk the open-loop gait for ``seconds``; returns the summary and the time series.
+    """Walk the open-loop gait for ``seconds`` (one env episode); the summary and the series.
 
     With ``snapshot_at_s`` the log also holds one RGB frame from the tracking camera.
     """
+    if scene not in SCENES:
+        raise ValueError(f"scene must be one of {SCENES}, got {scene!r}")
     if thrust not in THRUST_MODES:
         raise ValueError(f"thrust must be one of {THRUST_MODES}, got {thrust!r}")
     if not seconds > 0:
         raise ValueError(f"seconds must be > 0, got {seconds!r}")
-    robot = RobotParams() if robot is None else robot
-    scene_params = SceneParams(name=scene) if scene_params is None else scene_params
-    gait_name = DEFAULT_GAIT[scene_params.name] if gait_name is None else gait_name
+    gait_name = DEFAULT_GAIT[scene] if gait_name is None else gait_name
+    kwargs = {"gait": gait_name, "action_mode": "wrench", "reset_noise_scale": 0.0}
+    if scene == "beam":
+        kwargs["beam_width"] = beam_width_m
+    if thrust == "none":
+        kwargs["bias_thrust"] = 0.0  # the EDFs off
+    env = gym.make(ENV_OF_SCENE[scene], max_episode_steps=10**9, **kwargs)
+    husky = env.unwrapped
+    policy = policies.make("open-loop" if thrust == "none" else "pid", env)
     table = gait(gait_name)
-    sim = HuskySim(build_model(robot, scene_params))
-    sim.reset()
-    frame_skip = int(round(CONTROL_DT_S / sim.timestep))
-    pipeline = LegPipeline(table, robot, CONTROL_DT_S, seconds)
-    sim.set_joint_targets(pipeline.reset()[0])
-    pid = RollPID(RollPIDGains(), robot.thruster.max_thrust_n, CONTROL_DT_S)
+    obs, info = env.reset(seed=0)
+    policy.reset(0)
+    joints = husky.layout.slices["joint_positions"]
     log = WalkLog()
-    x0 = sim.trunk_position()[0]
-    self_contacts, failure = 0, None
-    snapshot_tick = None if snapshot_at_s is None else int(snapshot_at_s / CONTROL_DT_S)
-    for tick in range(int(round(seconds / CONTROL_DT_S))):
-        # The beam runs along world x through y = 0: the path frame is the world frame.
-        sim.set_joint_targets(pipeline.step(path_offset_m=sim.trunk_position()[1],
-                                            path_heading_rad=sim.trunk_rpy()[2])[0])
-        feet = sim.foot_positions_world()
-        stance = pipeline.stance[0]
-        support = feet[stance].mean(axis=0) if stance.any() else feet.mean(axis=0)
-        error = inverted_pendulum_roll(sim.com_position(), support)
-        if thrust == "pid":
-            sim.set_thrust(pid.command(error, sim.trunk_angvel_body()[0])[0])
-        for _ in range(frame_skip):
-            sim.step()
-            self_contacts = max(self_contacts, sim.self_contact_count())
-        normal, _ = sim.foot_contact_forces()
-        log.t.append(sim.time)
-        log.roll_error.append(error)
-        log.roll.append(sim.trunk_rpy()[0])
-        log.normal_force.append(normal)
-        log.thrust.append(sim.thrust())
-        log.joints.append(sim.joint_positions())
-        log.com.append(sim.com_position())
-        log.mid_stance.append(_mid_stance(pipeline))
+    x0 = info["x_position"]
+    self_contacts = 0
+    ticks = int(round(seconds / husky.dt))
+    snapshot_tick = None if snapshot_at_s is None else int(snapshot_at_s / husky.dt)
+    for tick in range(ticks):
+        obs, _, terminated, _, info = env.step(policy.act(obs, info))
+        t = (tick + 1) * husky.dt
+        self_contacts = max(self_contacts, husky.sim.self_contact_count())
+        log.t.append(t)
+        log.roll_error.append(info["roll_error"])
+        log.roll.append(info["roll"])
+        log.normal_force.append(info["foot_normal_force"])
+        log.thrust.append(info["thrust"])
+        log.joints.append(obs[joints])
+        log.com.append(husky.sim.com_position())
+        log.mid_stance.append(_mid_stance(table, info, t))
         if tick == snapshot_tick:
             from husky_gym.sim.render import FrameRenderer
 
-            renderer = FrameRenderer(sim.model)
-            log.snapshot = renderer.rgb(sim.data)
+            renderer = FrameRenderer(husky.sim.model)
+            log.snapshot = renderer.rgb(husky.sim.data)
             renderer.close()
-        failure = _failure(sim, scene_params)
-        if failure:
+        if terminated:
             break
-    return _summary(sim, scene_params, gait_name, thrust, x0, failure, self_contacts,
-                    log), log
+    summary = _summary(scene, gait_name, thrust, info["x_position"] - x0, info["failure"],
+                       self_contacts, log)
+    env.close()
+    return summary, log
 
 
 def _joint_sweeps_deg(joints: np.ndarray, mask: np.ndarray) -> dict[str, float]:
@@ -152,15 +134,15 @@ def _joint_sweeps_deg(joints: np.ndarray, mask: np.ndarray) -> dict[str, float]:
     return {kind: round(float(v), 2) for kind, v in zip(names.JOINT_KINDS, mean)}
 
 
-def _summary(sim: HuskySim, scene: SceneParams, gait_name: str, thrust: str, x0: float,
+def _summary(scene: str, gait_name: str, thrust: str, distance_m: float,
              failure: str | None, self_contacts: int, log: WalkLog) -> dict:
     a = log.arrays()
     roll = a["roll"]
     in_gait = a["t"] >= gait(gait_name).period_s  # after the start transition
     loaded = a["normal_force"][a["mid_stance"] & in_gait[:, None]]
     return {
-        "scene": scene.name, "gait": gait_name, "thrust": thrust,
-        "distance_m": round(float(sim.trunk_position()[0] - x0), 4),
+        "scene": scene, "gait": gait_name, "thrust": thrust,
+        "distance_m": round(float(distance_m), 4),
         "duration_s": round(float(a["t"][-1]), 3),
         "fell": failure is not None, "failure": failure,
         "max_abs_roll_deg": round(float(np.degrees(np.abs(roll).max())), 3),
@@ -221,7 +203,7 @@ def write_plots(log: WalkLog, out_dir: Path, title: str) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m husky_gym.locomotion.walk",
+    parser = argparse.ArgumentParser(prog="python -m husky_gym.training.walk",
                                      description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", default="flat", choices=SCENES)
@@ -233,9 +215,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plots", type=Path, default=None, help="folder for PNG figures")
     args = parser.parse_args(argv)
     try:
-        scene = SceneParams(name=args.scene, beam_width_m=args.beam_width)
         summary, log = walk(args.scene, args.thrust, args.seconds, args.gait,
-                            scene_params=scene,
+                            beam_width_m=args.beam_width,
                             snapshot_at_s=None if args.plots is None else args.seconds / 2)
     except ValueError as err:
         parser.error(str(err))
