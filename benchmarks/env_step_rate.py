@@ -7,8 +7,9 @@ robots N: aggregate env steps/s (N robots x steps / wall time; N = 1 is ``gym.ma
 ``gym.make_vec``'s native vector env), with one and two MuJoCo threads, random actions, the
 median of ``--repeats``. ratio = N x frame_skip x (single-threaded bare ``mj_step`` time,
 measured in the same run) / (batched step time): 1.0 means no overhead beyond the physics, above
-1 needs the threads. Resident memory per robot from the process's growth when the env is made
-and stepped. Gymnasium's Ant-v5, single and in its SyncVectorEnv of 16, in the same run.
+1 needs the threads. Resident memory per robot: the process's growth when a vector env of 256
+robots is made and stepped beside one of 16 (imports and shared state already paid), / 256. Gymnasium's Ant-v5, single
+and in its SyncVectorEnv of 16, in the same run.
 """
 
 from __future__ import annotations
@@ -71,13 +72,11 @@ def main() -> None:
     beam = build_model(RobotParams(), SceneParams(name="beam"))
     mj_s = 1.0 / steps_per_second(beam, 20_000, 5)
     print(f"bare mj_step, beam model, one thread: {mj_s * 1e6:.1f} us")
-    print(f"{'env':<24} {'base':<5} {'N':>4} {'threads':>7} {'steps/s':>9} {'ratio':>6} "
-          f"{'MB/robot':>8}")
+    print(f"{'env':<24} {'base':<5} {'N':>4} {'threads':>7} {'steps/s':>9} {'ratio':>6}")
     for env_id in ENVS:
         for base in ("none", "mpc"):
             for n in args.robots:
                 for threads in (args.threads if n > 1 else [1]):
-                    before = _rss_mb()
                     if n == 1:
                         env = gym.make(env_id, base_thrust=base)
                     else:
@@ -86,11 +85,18 @@ def main() -> None:
                                            threads=threads)
                     frame_skip = env.unwrapped.config.frame_skip
                     rate = _rate(env, n, max(args.steps // n, 20), args.repeats)
-                    memory = (_rss_mb() - before) / n
                     ratio = rate * frame_skip * mj_s
                     print(f"{env_id:<24} {base:<5} {n:>4} {threads:>7} {rate:>9.0f} "
-                          f"{ratio:>6.2f} {memory:>8.2f}", flush=True)
+                          f"{ratio:>6.2f}", flush=True)
                     env.close()
+    small = gym.make_vec(ENVS[0], num_envs=16, vectorization_mode="vector_entry_point")
+    _rate(small, 16, 20, 1)
+    before = _rss_mb()
+    large = gym.make_vec(ENVS[0], num_envs=256, vectorization_mode="vector_entry_point")
+    _rate(large, 256, 20, 1)
+    print(f"resident memory per robot: {(_rss_mb() - before) / 256:.2f} MB")
+    small.close()
+    large.close()
     ant_s = 1.0 / steps_per_second(ant_model(), 20_000, 5)
     ant = gym.make("Ant-v5")
     rate = _rate(ant, 1, args.steps, args.repeats)
