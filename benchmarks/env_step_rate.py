@@ -8,8 +8,8 @@ robots N: aggregate env steps/s (N robots x steps / wall time; N = 1 is ``gym.ma
 median of ``--repeats``. ratio = N x frame_skip x (single-threaded bare ``mj_step`` time,
 measured in the same run) / (batched step time): 1.0 means no overhead beyond the physics, above
 1 needs the threads. Resident memory per robot: the process's growth when a vector env of 256
-robots is made and stepped beside one of 16 (imports and shared state already paid), / 256. Gymnasium's Ant-v5, single
-and in its SyncVectorEnv of 16, in the same run.
+robots is made and stepped beside one of 16 (imports and shared state already paid), / 256.
+Gymnasium's Ant-v5, single and in its SyncVectorEnv of 16, in the same run.
 """
 
 from __future__ import annotations

@@ -207,6 +207,22 @@ def _add_robot(spec: mujoco.MjSpec, robot: RobotParams, scene: SceneParams) -> N
         (names.SENSOR_VELOCIMETER, mujoco.mjtSensor.mjSENS_VELOCIMETER),
     ):
         spec.add_sensor(name=sensor_name, type=sensor_type, objtype=site, objname=names.IMU_SITE)
+    # What HuskySimBatch.read() gathers per step, computed by MuJoCo in the forward pass of each
+    # step (the values the adapter's getters compute from that pass's kinematics afterwards),
+    # laid out as one block: foot positions, foot velocities (world frame), CoM position and
+    # velocity. Sensors read the state; they do not change the physics.
+    sensor = mujoco.mjtSensor
+    for leg in names.LEGS:
+        spec.add_sensor(name=names.foot_position_sensor(leg), type=sensor.mjSENS_FRAMEPOS,
+                        objtype=site, objname=names.foot_site(leg))
+    for leg in names.LEGS:
+        spec.add_sensor(name=names.foot_velocity_sensor(leg), type=sensor.mjSENS_FRAMELINVEL,
+                        objtype=site, objname=names.foot_site(leg))
+    body = mujoco.mjtObj.mjOBJ_BODY
+    spec.add_sensor(name=names.SENSOR_COM_POSITION, type=sensor.mjSENS_SUBTREECOM,
+                    objtype=body, objname=names.TRUNK_BODY)
+    spec.add_sensor(name=names.SENSOR_COM_VELOCITY, type=sensor.mjSENS_SUBTREELINVEL,
+                    objtype=body, objname=names.TRUNK_BODY)
 
 
 def standing_qpos(robot: RobotParams, scene: SceneParams) -> np.ndarray:

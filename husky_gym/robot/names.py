@@ -51,6 +51,14 @@ def thruster(leg: str) -> str:
     return f"{leg}_edf"
 
 
+def foot_position_sensor(leg: str) -> str:
+    return f"{leg}_foot_pos"
+
+
+def foot_velocity_sensor(leg: str) -> str:
+    return f"{leg}_foot_linvel"
+
+
 JOINTS: tuple[str, ...] = tuple(joint(leg, k) for leg in LEGS for k in JOINT_KINDS)
 SERVOS: tuple[str, ...] = tuple(servo(leg, k) for leg in LEGS for k in JOINT_KINDS)
 THRUSTERS: tuple[str, ...] = tuple(thruster(leg) for leg in LEGS)
@@ -60,3 +68,5 @@ SENSOR_ORIENTATION = "imu_quat"
 SENSOR_GYRO = "imu_gyro"
 SENSOR_ACCELEROMETER = "imu_accel"
 SENSOR_VELOCIMETER = "imu_vel"
+SENSOR_COM_POSITION = "com_pos"  # subtree centre of mass of the trunk (the whole robot)
+SENSOR_COM_VELOCITY = "com_linvel"

@@ -89,6 +89,9 @@ class HuskySim:
         self.total_mass_kg = float(model.body_subtreemass[self.trunk_id])
         self.keyframe_id = _id(model, obj.mjOBJ_KEY, names.STAND_KEYFRAME)
         self._beam_id = mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.BEAM_GEOM)  # -1: flat
+        # False from mj_setConst (which leaves the kinematics of qpos0 in the data, not
+        # matched by the sensors) until the next step or forward computes both again.
+        self.sensors_current = True
         # Nominal values that domain randomisation scales from.
         self._nominal = {
             "geom_friction": model.geom_friction[:, 0].copy(),
@@ -122,12 +125,15 @@ class HuskySim:
         """Back to the standing keyframe (pose, servo targets, zero thrust)."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.keyframe_id)
         mujoco.mj_forward(self.model, self.data)
+        self.sensors_current = True
 
     def step(self, n: int = 1) -> None:
         mujoco.mj_step(self.model, self.data, nstep=n)
+        self.sensors_current = True
 
     def forward(self) -> None:
         mujoco.mj_forward(self.model, self.data)
+        self.sensors_current = True
 
     def diverged(self) -> bool:
         """True when the state is not finite or MuJoCo flagged an unstable step (it then resets
@@ -327,6 +333,7 @@ class HuskySim:
         self.model.body_mass[self.trunk_id] = self._nominal["trunk_mass"] * scale
         self.model.body_inertia[self.trunk_id] = self._nominal["trunk_inertia"] * scale
         mujoco.mj_setConst(self.model, self.data)
+        self.sensors_current = False
         self.total_mass_kg = float(self.model.body_subtreemass[self.trunk_id])
 
     def set_beam_width(self, width_m: float) -> None:

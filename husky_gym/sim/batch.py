@@ -23,6 +23,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from husky_gym.robot import names
 from husky_gym.sim.adapter import HuskySim, rpy_of
 
 
@@ -48,6 +49,9 @@ class SimReading:
     trunk_contact: np.ndarray  # (N,) bool: trunk or propulsion unit touches the scene
     com_position: np.ndarray  # (N, 3) whole robot's centre of mass, world, m
     com_velocity: np.ndarray  # (N, 3) its velocity, world, m/s
+
+
+_VECTOR_CONTACTS_MIN = 12  # robots from which read() sums contacts in numpy
 
 
 def _step_chunk(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], nstep: int) -> None:
@@ -124,8 +128,7 @@ class HuskySimBatch:
     Threads pay off only with idle cores; ``benchmarks/physics_threads.py`` measures them
     against the loop and against ``mujoco.rollout``. Writes take (N, ...) arrays; operations
     with a ``mask`` ((N,) bool, None for all) touch only the robots where it is True and leave
-    the others bit-for-bit unchanged. ``read()`` computes subtree velocities (mj_subtreeVel)
-    as ``HuskySim.com_velocity`` does; it changes no state.
+    the others bit-for-bit unchanged. ``read()`` changes no state.
     """
 
     def __init__(self, model: mujoco.MjModel, n: int, threads: int = 1) -> None:
@@ -162,17 +165,29 @@ class HuskySimBatch:
         self._sizes = (model.nq, model.nv, model.nu, model.nsite)
         self._state = np.empty((n, model.nq + model.nv + model.na))
         self._warnings = np.empty((n, first.data.warning.number.size), dtype=np.int64)
-        self._footvel = np.empty((n, len(first._foot_site_list), 6))
-        # Views into each MjData's fixed-size fields (their memory never moves) and, for the
-        # foot velocities, into scratch rows: the per-robot loop does no attribute look-ups.
-        self._views = []
-        for k, s in enumerate(self.robots):
-            d = s.data
-            self._views.append((
-                s.model, d, s, d.qpos, d.qvel, d.xmat[self._trunk], d.subtree_com[self._trunk],
-                d.subtree_linvel[self._trunk], d.actuator_force, d.site_xpos,
-                [(site, self._footvel[k, i]) for i, site in enumerate(s._foot_site_list)],
-            ))
+        # The sensor block read() copies per robot (see husky_gym.robot.model): foot positions
+        # (12), foot velocities (12), CoM position (3) and velocity (3), world frame.
+        block = [names.foot_position_sensor(leg) for leg in names.LEGS]
+        block += [names.foot_velocity_sensor(leg) for leg in names.LEGS]
+        block += [names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY]
+        adr = [int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, b)])
+               for b in block]
+        lo = adr[0]
+        if adr != list(range(lo, lo + 3 * len(block), 3)):
+            raise ValueError("the model's read sensors are not one block of 3-vectors in order")
+        self._sensor_width = 3 * len(block)
+        self._read_spec = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
+                              | mujoco.mjtState.mjSTATE_QVEL)
+        self._read_size = 1 + model.nq + model.nv
+        self._foot_of_geom, self._robot_geom = first._foot_of_geom, first._robot_geom
+        self._trunk_geom = first._trunk_geom
+        # Contact sums: robot by robot in Python for a few robots, all at once in numpy (a
+        # fixed cost of a few numpy calls) for more.
+        self._vector_contacts = n >= _VECTOR_CONTACTS_MIN
+        # Views into each MjData's fixed-size fields (their memory never moves): the
+        # per-robot loop does no attribute look-ups for them.
+        self._views = [(s.model, s.data, s, s.data.xmat[self._trunk], s.data.actuator_force,
+                        s.data.sensordata[lo:lo + self._sensor_width]) for s in self.robots]
         self._warning_views = [(s.data.warning.number, self._warnings[k])
                                for k, s in enumerate(self.robots)]
         self._state_rows = [(s.model, s.data, self._state[k]) for k, s in enumerate(self.robots)]
@@ -217,6 +232,8 @@ class HuskySimBatch:
         """Advance every robot ``nstep`` physics steps."""
         if nstep < 1:
             raise ValueError(f"nstep must be >= 1, got {nstep!r}")
+        for s in self.robots:
+            s.sensors_current = True  # set before stepping: the step computes them
         if self.threads == 1 or self.n == 1:
             for m, d in self._pairs:
                 mujoco.mj_step(m, d, nstep=nstep)
@@ -238,6 +255,7 @@ class HuskySimBatch:
         """mj_forward for the masked robots (after writing their state directly)."""
         for k in self._selected(mask):
             mujoco.mj_forward(*self._pairs[k])
+            self.robots[k].sensors_current = True
 
     def diverged(self) -> np.ndarray:
         """(N,) bool: the state is not finite or MuJoCo flagged an unstable step, as
@@ -251,52 +269,109 @@ class HuskySimBatch:
         return flagged | ~np.isfinite(self._state).all(axis=1)
 
     # -- reading
+    def _read_sensor_block(self, sim: HuskySim, row: np.ndarray) -> None:
+        """The sensor block's values computed from the data's kinematics, as the getters do:
+        for a robot whose sensors do not match them (after mj_setConst)."""
+        row[0:12] = sim.foot_positions_world().ravel()
+        row[12:24] = sim.foot_velocities_world().ravel()
+        row[24:27] = sim.com_position()
+        row[27:30] = sim.com_velocity()
+
+    def _contact_sums(self, contacts: list[tuple[int, Any, Any, Any, Any]]
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``HuskySim.contact_sums`` of every robot at once, from (robot, geom, efc_address,
+        frame, efc_force) of the robots with contacts. The same operations on the same values
+        in the same order: products per contact, sums per foot in contact order from 0.0
+        (bincount adds its weights in order), then the square root of the squared norm."""
+        n = self.n
+        normal, tangential = np.zeros((n, 4)), np.zeros((n, 4))
+        touches = np.zeros(n, dtype=bool)
+        if not contacts:
+            return normal, tangential, touches
+        robot_of, geoms, adrs, frames, forces = zip(*contacts)
+        counts = [len(a) for a in adrs]
+        owner = np.repeat(np.array(robot_of), counts)
+        geom = np.concatenate(geoms)
+        adr = np.concatenate(adrs)
+        offsets = np.cumsum([0] + [len(f) for f in forces[:-1]])
+        force = np.concatenate(forces)
+        scene = ~self._robot_geom[geom].all(axis=1)  # not a self-contact
+        touches[owner[scene & self._trunk_geom[geom].any(axis=1)]] = True
+        foot = self._foot_of_geom[geom].max(axis=1)
+        keep = scene & (foot >= 0) & (adr >= 0)
+        if not keep.any():
+            return normal, tangential, touches
+        at = (adr + np.repeat(offsets, counts))[keep]
+        frame = np.concatenate(frames)[keep]
+        fn, f1, f2 = force[at], force[at + 1], force[at + 2]
+        slot = owner[keep] * 4 + foot[keep]
+        size = 4 * n
+        normal = np.bincount(slot, fn, size).reshape(n, 4)
+        tx = np.bincount(slot, f1 * frame[:, 3] + f2 * frame[:, 6], size)
+        ty = np.bincount(slot, f1 * frame[:, 4] + f2 * frame[:, 7], size)
+        tz = np.bincount(slot, f1 * frame[:, 5] + f2 * frame[:, 8], size)
+        tangential = np.sqrt(tx * tx + ty * ty + tz * tz).reshape(n, 4)
+        return normal, tangential, touches
+
     def read(self) -> SimReading:
         """Everything the env reads per step, for every robot: one pass over the robots into
         fresh (N, ...) buffers, the fields views or vectorised functions of them (equal, to the
-        bit, to ``HuskySim``'s getters)."""
-        subtree_vel, object_vel = mujoco.mj_subtreeVel, mujoco.mj_objectVelocity
-        site_type = mujoco.mjtObj.mjOBJ_SITE
-        n, nq, nv, nu, nsite = self.n, *self._sizes
-        qpos_all, qvel_all = np.empty((n, nq)), np.empty((n, nv))
-        xmat_all, com_all, comvel_all = np.empty((n, 9)), np.empty((n, 3)), np.empty((n, 3))
-        force_all, site_all = np.empty((n, nu)), np.empty((n, nsite, 3))
-        times, contacts = [], []
-        for k, (m, d, sim, qpos, qvel, xmat, com, comvel, force, site,
-                foot_rows) in enumerate(self._views):
-            times.append(d.time)
-            qpos_all[k] = qpos
-            qvel_all[k] = qvel
+        bit, to ``HuskySim``'s getters). Foot and CoM positions and velocities come from the
+        model's sensors, which MuJoCo computes in the forward pass whose kinematics the getters
+        read; the contact sums run over every robot's contacts at once."""
+        get_state, spec = mujoco.mj_getState, self._read_spec
+        n, nq = self.n, self._sizes[0]
+        state_all = np.empty((n, self._read_size))
+        xmat_all, force_all = np.empty((n, 9)), np.empty((n, self._sizes[2]))
+        sensor_all = np.empty((n, self._sensor_width))
+        contacts: list[Any] = []
+        append = contacts.append
+        vector = self._vector_contacts
+        for k, (m, d, sim, xmat, force, sensors) in enumerate(self._views):
+            get_state(m, d, state_all[k], spec)
             xmat_all[k] = xmat
-            com_all[k] = com
-            subtree_vel(m, d)
-            comvel_all[k] = comvel
             force_all[k] = force
-            site_all[k] = site
-            for foot_site, row in foot_rows:
-                object_vel(m, d, site_type, foot_site, row, 0)
-            contacts.append(sim.contact_sums())
-        a, dof = self._root_qpos, self._root_dof
+            if sim.sensors_current:
+                sensor_all[k] = sensors
+            else:
+                self._read_sensor_block(sim, sensor_all[k])
+            if not vector:
+                append(sim.contact_sums())
+                continue
+            ncon = d.ncon
+            if ncon:
+                con = d.contact
+                append((k, con.geom[:ncon], con.efc_address[:ncon], con.frame[:ncon],
+                        d.efc_force))
+        if vector:
+            normal, tangential, touches = self._contact_sums(contacts)
+        else:
+            normal_l, tangential_l, touches_l = zip(*contacts)
+            normal, tangential = np.array(normal_l), np.array(tangential_l)
+            touches = np.array(touches_l, dtype=bool)
+        a, dof = 1 + self._root_qpos, 1 + nq + self._root_dof
+        qpos_all = state_all[:, 1:1 + nq]
+        qvel_all = state_all[:, 1 + nq:]
         # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
         rotation_t = xmat_all.reshape(n, 3, 3).transpose(0, 2, 1)
-        normal, tangential, touches = zip(*contacts)
+        feet = sensor_all[:, :24].reshape(n, 2, 4, 3)
         return SimReading(
-            time=np.array(times, dtype=np.float64),
-            trunk_position=qpos_all[:, a:a + 3],
-            trunk_rpy=np.array([rpy_of(*q) for q in qpos_all[:, a + 3:a + 7].tolist()]),
+            time=state_all[:, 0],
+            trunk_position=state_all[:, a:a + 3],
+            trunk_rpy=np.array([rpy_of(*q) for q in state_all[:, a + 3:a + 7].tolist()]),
             gravity_body=0.0 - xmat_all[:, 6:9],
-            angvel_body=qvel_all[:, dof + 3:dof + 6],
-            linvel_body=np.matmul(rotation_t, qvel_all[:, dof:dof + 3, None])[..., 0],
+            angvel_body=state_all[:, dof + 3:dof + 6],
+            linvel_body=np.matmul(rotation_t, state_all[:, dof:dof + 3, None])[..., 0],
             joint_positions=qpos_all[:, self._joint_q_cols],
             joint_velocities=qvel_all[:, self._joint_v_cols],
             thrust=force_all[:, self._thruster_cols],
-            foot_positions=site_all[:, self._foot_cols],
-            foot_velocities=self._footvel[:, :, 3:].copy(),
-            foot_normal=np.array(normal),
-            foot_tangential=np.array(tangential),
-            trunk_contact=np.array(touches, dtype=bool),
-            com_position=com_all,
-            com_velocity=comvel_all,
+            foot_positions=feet[:, 0],
+            foot_velocities=feet[:, 1],
+            foot_normal=normal,
+            foot_tangential=tangential,
+            trunk_contact=touches,
+            com_position=sensor_all[:, 24:27],
+            com_velocity=sensor_all[:, 27:30],
         )
 
     # -- writes, every robot

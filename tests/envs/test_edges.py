@@ -189,7 +189,7 @@ def test_make_without_the_mpc_base_does_not_load_the_qp_solver() -> None:
     code = ("import sys, gymnasium as gym, husky_gym\n"
             "env = gym.make('HuskyNarrowPath-v1')\n"
             "env.reset(seed=0); env.step(env.action_space.sample())\n"
-            "print(sorted(m for m in ('osqp', 'scipy') if m in sys.modules))\n")
+            "print(sorted(m for m in ('osqp', 'scipy', 'daqp') if m in sys.modules))\n")
     out = _run(code, dict(os.environ))
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"

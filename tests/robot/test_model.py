@@ -12,7 +12,7 @@ import pytest
 
 from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
 from husky_gym.robot import names
-from husky_gym.robot.model import build_model, to_xml
+from husky_gym.robot.model import build_model, build_spec, to_xml
 from husky_gym.robot.params import (
     FootParams,
     RobotParams,
@@ -255,3 +255,43 @@ def test_export_cli_rejects_bad_input() -> None:
                              "--beam-width", "-1", "--out", "/tmp/never.xml"],
                             capture_output=True, text=True)
     assert result.returncode != 0 and "beam_width_m" in result.stderr
+
+
+_READ_SENSORS = (*(names.foot_position_sensor(leg) for leg in names.LEGS),
+                 *(names.foot_velocity_sensor(leg) for leg in names.LEGS),
+                 names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY)
+
+
+@pytest.mark.parametrize("foot", ["point", "cross"])
+def test_read_sensors_do_not_change_the_physics(foot: str) -> None:
+    """The model with and without the sensors HuskySimBatch.read() copies steps the same
+    trajectory, to the bit, through contacts, thrust and a fall."""
+    robot = RobotParams(foot=FootParams(kind=foot))
+    with_sensors = build_model(robot, "beam")
+    spec = build_spec(robot, "beam")
+    for sensor in list(spec.sensors):
+        if sensor.name in _READ_SENSORS:
+            spec.delete(sensor)
+    without = spec.compile()
+    assert with_sensors.nsensor == without.nsensor + len(_READ_SENSORS)
+    pairs = [(m, mujoco.MjData(m)) for m in (with_sensors, without)]
+    for m, d in pairs:
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        mujoco.mj_forward(m, d)
+    rng = np.random.default_rng(1)
+    stand = with_sensors.key_ctrl[0][:12]
+    spec_all = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    feet_touched = 0
+    for t in range(500):
+        ctrl = np.concatenate([stand + rng.uniform(-0.4, 0.4, 12),
+                               rng.uniform(0.0, 15.0, 4) if t > 250 else np.zeros(4)])
+        states = []
+        for m, d in pairs:
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+            state = np.empty(mujoco.mj_stateSize(m, spec_all))
+            mujoco.mj_getState(m, d, state, spec_all)
+            states.append((state.tobytes(), d.efc_force[:d.nefc].tobytes(), d.ncon))
+        assert states[0] == states[1], t
+        feet_touched += pairs[0][1].ncon > 0
+    assert feet_touched > 250  # contacts through most of the run

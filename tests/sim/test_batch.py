@@ -145,8 +145,8 @@ def test_threads_one_starts_no_thread(beam_model) -> None:
     assert threading.active_count() == before
 
 
-def test_read_is_the_getters_while_walking_falling_and_flying(beam_model) -> None:
-    n = 3
+@pytest.mark.parametrize("n", [3, 16])  # contact sums robot by robot, and all at once
+def test_read_is_the_getters_while_walking_falling_and_flying(beam_model, n: int) -> None:
     batch = HuskySimBatch(beam_model, n)
     batch.reset()
     rng = np.random.default_rng(6)
@@ -163,6 +163,28 @@ def test_read_is_the_getters_while_walking_falling_and_flying(beam_model) -> Non
         touched |= bool(reading.trunk_contact.any())
         in_contact |= bool((reading.foot_normal > 0).any())
     assert touched and in_contact  # both contact branches ran
+
+
+@pytest.mark.parametrize("n", [2, 16])
+def test_read_after_mj_set_const_is_the_getters(beam_model, n: int) -> None:
+    """The trunk mass scale runs mj_setConst, which leaves qpos0 kinematics in the data that
+    the sensors do not match: read() computes those robots' values as the getters do, until a
+    step or forward computes sensors and kinematics again."""
+    batch = HuskySimBatch(beam_model, n)
+    batch.reset()
+    batch.step(30)
+    mask = np.zeros(n, dtype=bool)
+    mask[1] = True
+    batch.set_trunk_mass_scale(np.full(n, 1.1), mask)
+    assert [s.sensors_current for s in batch.robots] == (~mask).tolist()
+    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
+    batch.forward(mask)
+    assert all(s.sensors_current for s in batch.robots)
+    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
+    batch.set_trunk_mass_scale(np.full(n, 0.9), mask)
+    batch.step(3)
+    assert all(s.sensors_current for s in batch.robots)
+    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
 
 
 def test_reading_is_a_snapshot(beam_model) -> None:
