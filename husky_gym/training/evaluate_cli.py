@@ -57,6 +57,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=_integer(0), default=0,
                    help="first seed (>= 0); episodes use seed.. seed+N-1")
     p.add_argument("--workers", type=_integer(1), default=1, help="worker processes (>= 1)")
+    p.add_argument("--one-at-a-time", action="store_true",
+                   help="run every episode in its own env; by default the baselines that act "
+                        "on batches and trained agents run their episodes as one vector env "
+                        "(the same episodes and metrics, except control_time_us)")
     p.add_argument("--out", type=Path, default=Path("results/eval"))
     p.add_argument("--video", action="store_true", help="mp4 (or gif) of one episode per policy")
     p.add_argument("--no-plots", action="store_true")
@@ -85,7 +89,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(f"evaluate.py: error: {err}")
     seeds = list(range(args.seed, args.seed + args.episodes))
     episodes = evaluate(args.policies, specs, seeds, args.workers,
-                        progress=not args.no_progress_bar)
+                        progress=not args.no_progress_bar, batched=not args.one_at_a_time)
     paths = write_report(episodes, args.out)
     rows = summarise(episodes)
     print(markdown_table(rows))

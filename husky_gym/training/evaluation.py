@@ -1,7 +1,9 @@
 """Evaluation: policies side by side on identical seeded episodes, with tables, plots and video.
 
-Every policy (baseline name, run folder or model zip) runs the same seeds on each env spec;
-episodes are spread over worker processes. Metrics per episode come only from the observation
+Every policy (baseline name, run folder or model zip) runs the same seeds on each env spec:
+as vector envs of many robots where the policy acts on batches (``run_batch``, the same episodes
+to the bit as ``run_episode`` one at a time), else one at a time; either way tasks can be spread
+over worker processes. Metrics per episode come only from the observation
 and ``info``, as a policy sees them.
 """
 
@@ -69,61 +71,159 @@ class Trace:
     normal_n: list[list[float]] = field(default_factory=list)
 
 
-def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
-                frames: list | None = None, frame_every: int = 4) -> tuple[Episode, Trace | None]:
-    """One seeded episode; metrics from info only. With ``frames``, every ``frame_every``-th
-    step is rendered into it."""
-    from husky_gym.dynamics.energy import cost_of_transport, edf_ideal_power_w
+class _EpisodeMeter:
+    """The running sums of one robot's episode; ``add`` takes that robot's info of one step
+    (scalars and per-foot arrays), ``episode`` turns them into its ``Episode``."""
 
-    husky = env.unwrapped
-    dt, thruster = husky.dt, husky.robot.thruster
-    obs, info = env.reset(seed=seed)
-    policy.reset(seed)
-    x0 = info["x_position"]
-    rolls, act_s, impulse, energy = [], [], 0.0, 0.0
-    contact_feet = violations = 0
-    slip_sum = 0.0
-    record = Trace() if trace else None
-    steps, terminated, truncated = 0, False, False
-    while not (terminated or truncated):
-        start = time.perf_counter()
-        action = policy.act(obs, info)
-        act_s.append(time.perf_counter() - start)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        rolls.append(info["roll"])
+    def __init__(self, dt: float, thruster: Any, min_normal_n: float, x0: float,
+                 trace: bool = False) -> None:
+        self.dt, self.thruster, self.min_normal_n, self.x0 = dt, thruster, min_normal_n, x0
+        self.rolls: list[float] = []
+        self.act_s: list[float] = []
+        self.impulse = self.energy = 0.0
+        self.contact_feet = self.violations = 0
+        self.slip_sum = 0.0
+        self.steps = 0
+        self.record = Trace() if trace else None
+
+    def add(self, info: dict[str, Any], act_s: float) -> None:
+        from husky_gym.dynamics.energy import edf_ideal_power_w
+
+        dt = self.dt
+        self.act_s.append(act_s)
+        self.steps += 1
+        self.rolls.append(info["roll"])
         thrust = info["thrust"]
-        impulse += float(np.sum(thrust)) * dt
-        energy += edf_ideal_power_w(thrust, thruster) * dt
-        in_contact = info["foot_normal_force"] > husky.cone_params.min_normal_n
-        contact_feet += int(in_contact.sum())
-        violations += int(info["cost"])
-        slip_sum += float(info["foot_slip"][in_contact].sum())
-        if record is not None:
-            record.t.append(steps * dt)
+        self.impulse += float(np.sum(thrust)) * dt
+        self.energy += edf_ideal_power_w(thrust, self.thruster) * dt
+        in_contact = info["foot_normal_force"] > self.min_normal_n
+        self.contact_feet += int(in_contact.sum())
+        self.violations += int(info["cost"])
+        self.slip_sum += float(info["foot_slip"][in_contact].sum())
+        if self.record is not None:
+            record = self.record
+            record.t.append(self.steps * dt)
             record.roll_deg.append(math.degrees(info["roll"]))
             record.x_m.append(info["x_position"])
             record.y_m.append(info["y_position"])
             record.thrust_n.append(list(map(float, thrust)))
             record.normal_n.append(list(map(float, info["foot_normal_force"])))
-        if frames is not None and (steps - 1) % frame_every == 0:
+
+    def episode(self, policy: str, env: str, seed: int, info: dict[str, Any], terminated: bool,
+                total_mass_kg: float) -> Episode:
+        """The episode ended with ``info`` (its last step's)."""
+        from husky_gym.dynamics.energy import cost_of_transport
+
+        distance = info["x_position"] - self.x0
+        duration = self.steps * self.dt
+        roll = np.asarray(self.rolls)
+        contact = max(self.contact_feet, 1)
+        return Episode(
+            policy=policy, env=env, seed=seed, steps=self.steps, failure=info.get("failure"),
+            success=not terminated, distance_m=float(distance),
+            mean_speed_mps=float(distance / duration),
+            rms_roll_deg=float(np.degrees(np.sqrt(np.mean(roll**2)))),
+            max_roll_deg=float(np.degrees(np.abs(roll).max())),
+            cone_violation_rate=self.violations / contact,
+            mean_slip_mps=self.slip_sum / contact,
+            thrust_impulse_ns=self.impulse, thrust_energy_j=self.energy,
+            cost_of_transport=cost_of_transport(self.energy, total_mass_kg, distance),
+            control_time_us=float(np.median(self.act_s) * 1e6),
+        )
+
+
+def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
+                frames: list | None = None, frame_every: int = 4) -> tuple[Episode, Trace | None]:
+    """One seeded episode; metrics from info only. With ``frames``, every ``frame_every``-th
+    step is rendered into it."""
+    husky = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed)
+    meter = _EpisodeMeter(husky.dt, husky.robot.thruster, husky.cone_params.min_normal_n,
+                          info["x_position"], trace)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        start = time.perf_counter()
+        action = policy.act(obs, info)
+        act_s = time.perf_counter() - start
+        obs, _, terminated, truncated, info = env.step(action)
+        meter.add(info, act_s)
+        if frames is not None and (meter.steps - 1) % frame_every == 0:
             frames.append(env.render())
-    distance = info["x_position"] - x0
-    duration = steps * dt
-    roll = np.asarray(rolls)
-    episode = Episode(
-        policy=getattr(policy, "name", str(policy)), env=husky.spec.id if husky.spec else "",
-        seed=seed, steps=steps, failure=info.get("failure"), success=not terminated,
-        distance_m=float(distance), mean_speed_mps=float(distance / duration),
-        rms_roll_deg=float(np.degrees(np.sqrt(np.mean(roll**2)))),
-        max_roll_deg=float(np.degrees(np.abs(roll).max())),
-        cone_violation_rate=violations / max(contact_feet, 1),
-        mean_slip_mps=slip_sum / max(contact_feet, 1),
-        thrust_impulse_ns=impulse, thrust_energy_j=energy,
-        cost_of_transport=cost_of_transport(energy, husky.sim.total_mass_kg, distance),
-        control_time_us=float(np.median(act_s) * 1e6),
-    )
-    return episode, record
+    episode = meter.episode(getattr(policy, "name", str(policy)),
+                            husky.spec.id if husky.spec else "", seed, info, terminated,
+                            husky.sim.total_mass_kg)
+    return episode, meter.record
+
+
+def _row(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Robot i's info from a vector env's (N, ...) info, as ``gym.make``'s env gives it."""
+    return {key: (value[i].copy() if value.ndim > 1 else value[i]) for key, value in info.items()
+            if not key.startswith("_") and isinstance(value, np.ndarray)}
+
+
+class _RowByRow:
+    """A policy acting on a batch one robot at a time: ``act`` of row i's observation and info.
+
+    For trained agents: a network's float32 products over a batch of N rows round unlike the
+    same products over one row, so batched predictions differ from one-at-a-time ones in the
+    last bits; row by row they are the same numbers (the env still steps as one batch)."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.name = getattr(policy, "name", str(policy))
+
+    def reset(self, seed: int | None = None) -> None:
+        self.policy.reset(seed)
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        return np.stack([self.policy.act(observation[i], _row(info, i))
+                         for i in range(len(observation))])
+
+
+def run_batch(vec_env: Any, policy: Any, seeds: list[int], name: str | None = None,
+              env_label: str | None = None) -> list[Episode]:
+    """The episodes of ``seeds`` at once, robot i of ``vec_env`` (a ``HuskyVectorEnv`` of
+    ``len(seeds)`` robots) running exactly the episode of ``seeds[i]``; each equals
+    ``run_episode`` on ``gym.make`` with the same kwargs and seed, metric for metric.
+
+    ``policy`` acts on the batch's (N, size) observations and (N, ...) info and is reset once,
+    with ``seeds[0]``. A robot's values are taken until its first termination or truncation
+    (its terminal step's from ``info["final_info"]``); its autoreset continuation is ignored.
+    The loop ends when every robot has finished. ``control_time_us`` is the median over the
+    robot's steps of the batch's ``act`` time divided by the number of robots.
+    """
+    seeds = [int(s) for s in seeds]
+    n = vec_env.num_envs
+    if len(seeds) != n:
+        raise ValueError(f"{n} robots need {n} seeds, got {len(seeds)}")
+    husky = vec_env.unwrapped
+    batch, dt = husky.batch, husky.batch.dt
+    obs, info = vec_env.reset(seed=seeds)
+    policy.reset(seeds[0])
+    meters = [_EpisodeMeter(dt, batch.robot.thruster, batch.cone_params.min_normal_n,
+                            info["x_position"][i]) for i in range(n)]
+    # read now: a finished robot's autoreset draws its next episode's mass
+    masses = [float(robot.total_mass_kg) for robot in batch.sim.robots]
+    episodes: list[Episode | None] = [None] * n
+    running = np.ones(n, dtype=bool)
+    name = name if name is not None else getattr(policy, "name", str(policy))
+    label = env_label if env_label is not None else (husky.spec.id if husky.spec else "")
+    while running.any():
+        start = time.perf_counter()
+        action = policy.act(obs, info)
+        act_s = (time.perf_counter() - start) / n
+        obs, _, terminated, truncated, info = vec_env.step(action)
+        done = terminated | truncated
+        final = info["final_info"] if done.any() else None
+        for i in np.flatnonzero(running):
+            row = _row(final if done[i] else info, i)
+            meters[i].add(row, act_s)
+            if done[i]:
+                episodes[i] = meters[i].episode(name, label, seeds[i], row,
+                                                bool(terminated[i]), masses[i])
+        running &= ~done
+    return [e for e in episodes if e is not None]
 
 
 def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
@@ -142,35 +242,66 @@ def _training_kwargs(name: str) -> dict[str, Any]:
     return training_env_kwargs(name)
 
 
-def _worker(task: tuple[str, EnvSpec, list[int]]) -> list[Episode]:
+BATCH_SIZE = 64  # robots per vector env on the batched path
+
+
+def batchable(name: str) -> bool:
+    """Whether the policy ``name`` runs on the batched path (``run_batch``): the baselines that
+    act on batches and trained agents; the governed ``+erg`` policies run one at a time."""
+    from husky_gym import policies
+
+    return not (name in policies.BASELINES and name.endswith("+erg"))
+
+
+def _worker(task: tuple[str, EnvSpec, list[int], bool]) -> list[Episode]:
     import gymnasium as gym
 
     import husky_gym  # noqa: F401
     from husky_gym import policies
 
-    name, spec, seeds = task
+    name, spec, seeds, batched = task
     if name not in policies.BASELINES:
         import torch
 
         torch.set_num_threads(1)  # one worker per core: torch's own threads would contend
-    env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
+    kwargs = env_kwargs_for(name, spec)
+    env = gym.make(spec.env_id, **kwargs)
     policy = policies.make(name, env)
     out = []
-    for seed in seeds:
-        episode, _ = run_episode(env, policy, seed)
-        episode.policy, episode.env = name, spec.label
-        out.append(episode)
+    if batched:
+        if name not in policies.BASELINES:
+            policy = _RowByRow(policy)
+        for start in range(0, len(seeds), BATCH_SIZE):
+            part = seeds[start:start + BATCH_SIZE]
+            vec = gym.make_vec(spec.env_id, num_envs=len(part),
+                               vectorization_mode="vector_entry_point", **kwargs)
+            out.extend(run_batch(vec, policy, part, name=name, env_label=spec.label))
+            vec.close()
+    else:
+        for seed in seeds:
+            episode, _ = run_episode(env, policy, seed)
+            episode.policy, episode.env = name, spec.label
+            out.append(episode)
     env.close()
     return out
 
 
 def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
-             workers: int = 1, progress: bool = True) -> list[Episode]:
-    """Every policy on every spec over the same seeds."""
-    chunks = max(1, min(len(seeds), workers * 2))
-    tasks = [(name, spec, list(part)) for spec in specs for name in policy_names
-             for part in np.array_split(np.asarray(seeds), chunks) if len(part)]
-    tasks = [(n, s, [int(x) for x in p]) for n, s, p in tasks]
+             workers: int = 1, progress: bool = True, batched: bool = True) -> list[Episode]:
+    """Every policy on every spec over the same seeds. With ``batched``, a policy that acts on
+    batches (``batchable``) runs its seeds as vector envs of at most ``BATCH_SIZE`` robots
+    (``run_batch``: the same episodes, metric for metric, as one at a time), split over
+    ``workers`` processes when more than one; the others run one episode at a time, their seeds
+    spread over ``workers`` processes."""
+    seeds = [int(s) for s in seeds]
+    tasks = []
+    for spec in specs:
+        for name in policy_names:
+            batch = batched and batchable(name)
+            chunks = (max(math.ceil(len(seeds) / BATCH_SIZE), min(len(seeds), workers))
+                      if batch else max(1, min(len(seeds), workers * 2)))
+            tasks += [(name, spec, [int(x) for x in part], batch)
+                      for part in np.array_split(np.asarray(seeds), chunks) if len(part)]
     bar = _progress(len(tasks), progress)
     results: list[Episode] = []
     if workers <= 1:
