@@ -32,7 +32,7 @@ demo: $(STAMP)
 	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
 	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --eval-freq 100000 --eval-episodes 10 --run-dir results/demo_runs --no-progress-bar --verbose 0
-	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push-v2 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 
 test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
