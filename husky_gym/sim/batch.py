@@ -414,38 +414,31 @@ class HuskySimBatch:
             self.robots[k].set_joint_state(q[k], None if qd is None else qd[k])
 
     # -- model parameters (domain randomisation), masked robots
-    def _per_robot(self, name: str, value: Any, mask: Any) -> tuple[np.ndarray, list[int]]:
-        return self._rows(name, value, ()), self._selected(mask)
+    def _each(self, setter: str, name: str, value: Any, mask: Any) -> None:
+        """``HuskySim.<setter>(value[k])`` for each masked robot k; value (N,)."""
+        values = self._rows(name, value, ())
+        for k in self._selected(mask):
+            getattr(self.robots[k], setter)(float(values[k]))
 
     def set_friction_scale(self, scale: Any, mask: Any = None) -> None:
         """(N,) sliding friction of every geom = nominal x scale."""
-        scale, ks = self._per_robot("scale", scale, mask)
-        for k in ks:
-            self.robots[k].set_friction_scale(float(scale[k]))
+        self._each("set_friction_scale", "scale", scale, mask)
 
     def set_trunk_mass_scale(self, scale: Any, mask: Any = None) -> None:
         """(N,) trunk mass and inertia = nominal x scale."""
-        scale, ks = self._per_robot("scale", scale, mask)
-        for k in ks:
-            self.robots[k].set_trunk_mass_scale(float(scale[k]))
+        self._each("set_trunk_mass_scale", "scale", scale, mask)
 
     def set_thrust_gain(self, gain: Any, mask: Any = None) -> None:
         """(N,) produced thrust = gain x commanded thrust."""
-        gain, ks = self._per_robot("gain", gain, mask)
-        for k in ks:
-            self.robots[k].set_thrust_gain(float(gain[k]))
+        self._each("set_thrust_gain", "gain", gain, mask)
 
     def set_servo_gain_scale(self, scale: Any, mask: Any = None) -> None:
         """(N,) servo stiffness and damping = nominal x scale."""
-        scale, ks = self._per_robot("scale", scale, mask)
-        for k in ks:
-            self.robots[k].set_servo_gain_scale(float(scale[k]))
+        self._each("set_servo_gain_scale", "scale", scale, mask)
 
     def set_beam_width(self, width_m: Any, mask: Any = None) -> None:
         """(N,) beam width, m (beam scene only)."""
-        width_m, ks = self._per_robot("width_m", width_m, mask)
-        for k in ks:
-            self.robots[k].set_beam_width(float(width_m[k]))
+        self._each("set_beam_width", "width_m", width_m, mask)
 
     def set_thrust_time_constant(self, tau_s: float) -> None:
         """First-order lag of every EDF of every robot, s; 0 removes the lag."""
