@@ -194,3 +194,13 @@ def test_make_without_the_mpc_base_does_not_load_the_qp_solver() -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"
 
+
+
+def test_the_pid_base_idles_at_the_env_bias_thrust() -> None:
+    """At zero roll error the PID under ``base_thrust="pid"`` commands the env's bias per EDF
+    (it used to keep its own 5 N whatever ``bias_thrust`` said)."""
+    env = gym.make("HuskyNarrowPath-v1", base_thrust="pid", bias_thrust=8.0)
+    controller = env.unwrapped.batch.controller
+    controller.reset()
+    level = controller.command(np.zeros(1), np.zeros(1))
+    assert np.array_equal(level, np.full((1, 4), 8.0))
