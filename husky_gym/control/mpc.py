@@ -314,6 +314,18 @@ def _stage_array(parameter: str, value: object, stages: int, shape: tuple[int, .
     return a
 
 
+def finite_states(parameter: str, value: object, n: int, size: int) -> np.ndarray:
+    """``value`` as a finite (n, size) float array, else a ValueError naming ``parameter`` and
+    the rows that are not finite."""
+    x = np.asarray(value, dtype=float)
+    if x.shape != (n, size):
+        raise ValueError(f"{parameter} must have shape ({n}, {size}), got shape {x.shape}")
+    if not np.isfinite(x).all():
+        raise ValueError(f"{parameter} must be finite; rows "
+                         f"{np.flatnonzero(~np.isfinite(x).all(axis=1)).tolist()} are not")
+    return x
+
+
 def _reference(parameter: str, value: object, n: int, stages: int, size: int) -> np.ndarray:
     """A reference as (size,) for all robots, (N, size) per robot or (N, stages, size) per
     robot and stage; finite. Returned as given (not broadcast)."""
@@ -728,12 +740,7 @@ class LinearMPC:
             whose solve failed (``diagnostics.fallback_used``).
         """
         n, h, nx, nu = self.n, self._n, self._nx, self._nu
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (n, nx):
-            raise ValueError(f"x0 must have shape ({n}, {nx}), got shape {x0.shape}")
-        if not np.isfinite(x0).all():
-            raise ValueError(f"x0 must be finite; rows "
-                             f"{np.flatnonzero(~np.isfinite(x0).all(axis=1)).tolist()} are not")
+        x0 = finite_states("x0", x0, n, nx)
         xr = _reference("x_ref", np.zeros(nx) if x_ref is None else x_ref, n, h + 1, nx)
         ur = _reference("u_ref", np.zeros(nu) if u_ref is None else u_ref, n, h, nu)
         return self._solve(x0, xr, ur)

@@ -122,7 +122,7 @@ import time
 import numpy as np
 
 from husky_gym.control.linearize import discretize_euler, discretize_zoh, linearize_attitude
-from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams
+from husky_gym.control.mpc import LinearMPC, MPCDiagnostics, MPCParams, finite_states
 from husky_gym.control.protocol import BalanceInput
 from husky_gym.dynamics.hrom import HROM, HROMOptions, pack, rotation_from_euler, unpack
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, is_finite_number
@@ -523,12 +523,7 @@ class ThrustMPC:
         """
         start = time.perf_counter()
         n, nx = self.n, self.nx
-        z = np.asarray(z, dtype=float)
-        if z.shape != (n, nx):
-            raise ValueError(f"z must have shape ({n}, {nx}), got shape {z.shape}")
-        if not np.isfinite(z).all():
-            raise ValueError(f"z must be finite; rows "
-                             f"{np.flatnonzero(~np.isfinite(z).all(axis=1)).tolist()} are not")
+        z = finite_states("z", z, n, nx)
         if roll is not None and self.level_gain > 0:
             r = _per_robot("roll", roll, n)
             ok = np.isfinite(r)
