@@ -54,14 +54,13 @@ class StepState:
     push_force: np.ndarray  # (N,) lateral push, N (signed)
     push_ends: np.ndarray  # (N,) sim time the push stops, s
     next_push: np.ndarray  # (N,) sim time of the next push, s (inf: none)
-    x_before: np.ndarray  # (N,) trunk x at the last observation, m
 
     @classmethod
     def zeros(cls, n: int, action_size: int, latency: int, gait_rate: float) -> StepState:
         return cls(previous_action=np.zeros((n, action_size)),
                    pending=np.zeros((latency, n, action_size)),
                    gait_rate=np.full(n, gait_rate), push_force=np.zeros(n),
-                   push_ends=np.zeros(n), next_push=np.full(n, np.inf), x_before=np.zeros(n))
+                   push_ends=np.zeros(n), next_push=np.full(n, np.inf))
 
     def clear(self, mask: np.ndarray, gait_rate: float) -> None:
         self.previous_action[mask] = 0.0
@@ -110,30 +109,34 @@ class HuskyBatch:
         self._mu = self.sim.friction_coefficient()
 
     # -- reset --------------------------------------------------------------------------------
-    def _randomise(self, i: int) -> None:
-        cfg, rng, sim = self.config, self.rngs[i], self.sim
-        mask = np.zeros(self.n, dtype=bool)
-        mask[i] = True
-        value = np.zeros(self.n)
-
-        def draw(bounds: tuple[float, float]) -> np.ndarray:
-            value[i] = rng.uniform(*bounds)
-            return value
-
-        sim.set_friction_scale(draw(cfg.friction_range), mask)
-        if cfg.beam_width_range != (1.0, 1.0):  # drawn only when randomised (beam scene)
-            sim.set_beam_width(cfg.beam_width * draw(cfg.beam_width_range), mask)
-        sim.set_trunk_mass_scale(draw(cfg.trunk_mass_range), mask)
-        sim.set_thrust_gain(draw(cfg.thrust_gain_range), mask)
-        sim.set_servo_gain_scale(draw(cfg.servo_gain_range), mask)
+    def _randomise(self, mask: np.ndarray) -> None:
+        """Draw the masked robots' model parameters, each from its own generator in a fixed
+        order, and write them to their models."""
+        cfg = self.config
+        ranges = {"friction": cfg.friction_range, "beam_width": cfg.beam_width_range,
+                  "trunk_mass": cfg.trunk_mass_range, "thrust_gain": cfg.thrust_gain_range,
+                  "servo_gain": cfg.servo_gain_range}
+        if cfg.beam_width_range == (1.0, 1.0):  # drawn only when randomised (beam scene)
+            del ranges["beam_width"]
+        drawn = {name: np.ones(self.n) for name in ranges}
+        for i in np.flatnonzero(mask):
+            for name, bounds in ranges.items():
+                drawn[name][i] = self.rngs[i].uniform(*bounds)
+        sim = self.sim
+        sim.set_friction_scale(drawn["friction"], mask)
+        if "beam_width" in drawn:
+            sim.set_beam_width(cfg.beam_width * drawn["beam_width"], mask)
+        sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
+        sim.set_thrust_gain(drawn["thrust_gain"], mask)
+        sim.set_servo_gain_scale(drawn["servo_gain"], mask)
 
     def reset(self, mask: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """Start new episodes for the robots in ``mask``; (N, ...) observation and info of every
         robot (the others' rows are their last ones)."""
         cfg = self.config
         robots = np.flatnonzero(mask)
+        self._randomise(mask)
         for i in robots:
-            self._randomise(int(i))
             self._mu[i] = self.sim.robots[i].friction_coefficient()
         self.sim.reset(mask)
         noise = cfg.reset_noise_scale
@@ -158,8 +161,6 @@ class HuskyBatch:
         self.measured = fresh if self.measured is None else fresh.where(mask, self.measured)
         obs = self._observation(self.measured, self.state.previous_action, mask)
         self.last_obs = np.where(mask[:, None], obs, self.last_obs)
-        self.state.x_before = np.where(mask, self.measured.sim.trunk_position[:, 0],
-                                       self.state.x_before)
         info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
                             self.state.gait_rate.copy(), np.zeros(self.n, dtype=int))
         return self.last_obs.copy(), info
@@ -210,7 +211,8 @@ class HuskyBatch:
         shown = st.previous_action if cfg.previous_action_delay else a
         obs = self._observation(m, shown, ~diverged)
         obs = np.where(diverged[:, None], self.last_obs, obs)
-        x_velocity = (m.sim.trunk_position[:, 0] - st.x_before) / self.dt
+        x_velocity = (m.sim.trunk_position[:, 0]
+                      - self.measured.sim.trunk_position[:, 0]) / self.dt
         x_velocity[diverged] = 0.0
         terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg)
         if diverged.any():
@@ -223,7 +225,6 @@ class HuskyBatch:
         info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure)
         info["cost"][diverged] = 0.0
         st.previous_action = a.copy()
-        st.x_before = m.sim.trunk_position[:, 0].copy()
         self.measured = m
         self.last_obs = obs
         return obs.copy(), reward, failure > 0, info

@@ -107,8 +107,9 @@ class HuskyVectorEnv(gym.vector.VectorEnv):
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), "
                                  f"got {mask.shape}")
-        elif not self._started and mask is not self._all:
-            raise ValueError("the first reset must reset every robot")
+        if not self._started and not mask.all():
+            raise ValueError("the first reset must reset every robot: options['reset_mask'] "
+                             "must be all True (or left out)")
         obs, info = self.batch.reset(mask)
         self._elapsed[mask] = 0
         self._started = True

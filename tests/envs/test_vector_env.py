@@ -73,6 +73,7 @@ def test_every_info_key_with_its_mask_on_every_step() -> None:
     vec = _vec("HuskyWalk-v1", 2)
     _, info = vec.reset(seed=0)
     for _ in range(3):
+        assert {k for k in info if not k.startswith(("_", "final_"))} == set(INFO_KEYS)
         for key in INFO_KEYS:
             assert key in info and info[f"_{key}"].all() and len(info[key]) == 2
         _, _, _, _, info = vec.step(vec.action_space.sample())
@@ -120,6 +121,9 @@ def test_seeding_lists_and_partial_reset() -> None:
     assert np.array_equal(obs[[0, 2]], stepped[[0, 2]])  # the others are left as they were
     with pytest.raises(ValueError, match="reset_mask"):
         vec.reset(options={"reset_mask": np.array([True])})
+    fresh = _vec("HuskyWalk-v1", 2)
+    with pytest.raises(ValueError, match="first reset"):
+        fresh.reset(options={"reset_mask": np.array([True, False])})
 
 
 @pytest.mark.parametrize("kwargs, message", [
