@@ -157,10 +157,10 @@ class HuskyBatch:
         self.sim.set_thrust(self._idle, mask)
         self.sim.set_thrust_state(self._idle, mask)
         self.sim.forward(mask)
-        fresh = self._measure()
-        self.measured = fresh if self.measured is None else fresh.where(mask, self.measured)
-        obs = self._observation(self.measured, self.state.previous_action, mask)
-        self.last_obs = np.where(mask[:, None], obs, self.last_obs)
+        fresh = self._measure(robots)
+        self.measured = fresh if self.measured is None else self.measured.put(robots, fresh)
+        self.last_obs[robots] = signals.observation(fresh, self.state.previous_action[robots],
+                                                    self.layout, self._noise(robots))
         info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
                             self.state.gait_rate.copy(), np.zeros(self.n, dtype=int))
         return self.last_obs.copy(), info
@@ -209,8 +209,13 @@ class HuskyBatch:
         fresh = self._measure()
         m = fresh.where(~diverged, self.measured)
         shown = st.previous_action if cfg.previous_action_delay else a
-        obs = self._observation(m, shown, ~diverged)
-        obs = np.where(diverged[:, None], self.last_obs, obs)
+        kept = np.flatnonzero(~diverged)
+        noise = self._noise(kept)
+        if noise is not None and len(kept) < self.n:
+            drawn, noise = noise, np.zeros((self.n, self.layout.size))
+            noise[kept] = drawn
+        obs = signals.observation(m, shown, self.layout, noise)
+        obs[diverged] = self.last_obs[diverged]
         x_velocity = (m.sim.trunk_position[:, 0]
                       - self.measured.sim.trunk_position[:, 0]) / self.dt
         x_velocity[diverged] = 0.0
@@ -263,20 +268,26 @@ class HuskyBatch:
         self.sim.apply_trunk_force(force)
 
     # -- measurement --------------------------------------------------------------------------
-    def _measure(self) -> Measurement:
-        return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance, self._mu,
-                       self.max_thrust, self.on_path, self.cone_params)
+    def _measure(self, robots: np.ndarray | None = None) -> Measurement:
+        """The measurement of every robot, or of the robots of the index array ``robots``."""
+        if robots is None:
+            return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance,
+                           self._mu, self.max_thrust, self.on_path, self.cone_params)
+        return measure(self.sim.read(robots), self.pipeline.phase[robots],
+                       self.pipeline.stance[robots], self._mu[robots], self.max_thrust,
+                       self.on_path, self.cone_params)
 
-    def _observation(self, m: Measurement, previous_action: np.ndarray,
-                     mask: np.ndarray) -> np.ndarray:
-        noise = None
+    def _noise(self, robots: np.ndarray) -> np.ndarray | None:
+        """(len(robots), obs size) observation noise of the robots of the index array, each
+        drawn from the robot's own generator; None without noise."""
         scale = self.config.observation_noise_scale
-        if scale > 0:
-            noise = np.zeros((self.n, self.layout.size))
-            std = self.layout.noise_std * scale
-            for i in np.flatnonzero(mask):
-                noise[i] = self.rngs[i].normal(0.0, 1.0, self.layout.size) * std
-        return signals.observation(m, previous_action, self.layout, noise)
+        if scale <= 0:
+            return None
+        std = self.layout.noise_std * scale
+        noise = np.zeros((len(robots), self.layout.size))
+        for row, i in enumerate(robots):
+            noise[row] = self.rngs[i].normal(0.0, 1.0, self.layout.size) * std
+        return noise
 
 
 __all__ = ["HuskyBatch", "StepState", "base_thrust_controller"]

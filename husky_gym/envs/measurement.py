@@ -62,6 +62,11 @@ class Measurement:
             return self
         return _merge(self, other, keep)
 
+    def put(self, robots: np.ndarray, rows: Measurement) -> Measurement:
+        """This measurement with the rows ``robots`` (an index array) replaced by ``rows``, the
+        measurement of those robots alone (a reset of some robots of a batch)."""
+        return _put(self, rows, robots)
+
 
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
@@ -95,6 +100,20 @@ def _merge(new: object, old: object, keep: np.ndarray) -> object:
     fields = {name: _merge(getattr(new, name), getattr(old, name), keep)
               for name in new.__dataclass_fields__}  # type: ignore[attr-defined]
     return type(new)(**fields)
+
+
+def _put(full: object, rows: object, robots: np.ndarray) -> object:
+    """``full`` with the rows ``robots`` replaced by ``rows`` (measurements, readings, cone
+    metrics), in new arrays."""
+    if isinstance(full, np.ndarray):
+        out = full.copy()
+        out[robots] = rows
+        return out
+    if isinstance(full, tuple):  # ConeMetrics
+        return type(full)(*(_put(a, b, robots) for a, b in zip(full, rows)))
+    fields = {name: _put(getattr(full, name), getattr(rows, name), robots)
+              for name in full.__dataclass_fields__}  # type: ignore[attr-defined]
+    return type(full)(**fields)
 
 
 __all__ = ["Measurement", "measure"]

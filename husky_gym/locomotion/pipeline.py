@@ -157,12 +157,14 @@ class LegPipeline:
                                         n=self.n)
                           if table.on_centre_line else None)
         self._t = np.zeros(self.n)
-        # The rest stance at t = 0, the same for every robot.
+        # The rest stance at t = 0, the same for every robot: what a reset restores.
         rest, self.timing = self.scheduler.targets_at(self._t)
         self.foot_targets = rest
         q, _ = self.kinematics.inverse(rest)
         self.command = self.limiter.reset(q).reshape(self.n, 12)
         self.reachable = np.ones((self.n, 4), dtype=bool)
+        self._rest_targets, self._rest_q = rest[0].copy(), q
+        self._rest_timing = GaitTiming(*(np.array(field[0]) for field in self.timing))
 
     @property
     def t(self) -> FloatArray:
@@ -177,14 +179,13 @@ class LegPipeline:
         """
         rows = _rows(mask, self.n)
         self._t[rows] = 0.0
-        # The timing is a pure function of t: recomputing it leaves the other robots' bits.
-        targets, self.timing = self.scheduler.targets_at(self._t)
+        # New arrays, not writes into the old ones: callers may hold those.
+        self.timing = GaitTiming(*(_with_rows(field, rows, rest)
+                                   for field, rest in zip(self.timing, self._rest_timing)))
         if self.placement is not None:
             self.placement.reset(mask)
-        self.foot_targets = np.where(rows[:, None, None], targets, self.foot_targets)
-        q, _ = self.kinematics.inverse(targets)
-        self.command = self.limiter.reset(q, rows).reshape(self.n, 12)
-        # New arrays, not writes into the old ones: callers may hold those.
+        self.foot_targets = _with_rows(self.foot_targets, rows, self._rest_targets)
+        self.command = self.limiter.reset(self._rest_q, rows).reshape(self.n, 12)
         self.reachable = self.reachable | rows[:, None]
         return self.command.copy()
 
@@ -250,6 +251,15 @@ class LegPipeline:
 
     def __repr__(self) -> str:
         return f"LegPipeline(n={self.n}, dt={self.control_dt} s)"
+
+
+def _with_rows(values: np.ndarray, rows: BoolArray, row: np.ndarray) -> np.ndarray:
+    """A copy of ``values`` (N, ...) with ``row`` in the rows where ``rows`` is True (read-only
+    where ``values`` is)."""
+    out = values.copy()
+    out[rows] = row
+    out.flags.writeable = values.flags.writeable
+    return out
 
 
 def _robot_count(n: Any) -> int:

@@ -51,7 +51,9 @@ class SimReading:
     com_velocity: np.ndarray  # (N, 3) its velocity, world, m/s
 
 
-_VECTOR_CONTACTS_MIN = 12  # robots from which read() sums contacts in numpy
+# Robots from which read() sums contacts all at once in numpy (a fixed cost of a few numpy
+# calls) rather than robot by robot in Python.
+_VECTOR_CONTACTS_MIN = 12
 
 
 def _step_chunk(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], nstep: int) -> None:
@@ -181,9 +183,6 @@ class HuskySimBatch:
         self._read_size = 1 + model.nq + model.nv
         self._foot_of_geom, self._robot_geom = first._foot_of_geom, first._robot_geom
         self._trunk_geom = first._trunk_geom
-        # Contact sums: robot by robot in Python for a few robots, all at once in numpy (a
-        # fixed cost of a few numpy calls) for more.
-        self._vector_contacts = n >= _VECTOR_CONTACTS_MIN
         # Views into each MjData's fixed-size fields (their memory never moves): the
         # per-robot loop does no attribute look-ups for them.
         self._views = [(s.model, s.data, s, s.data.xmat[self._trunk], s.data.actuator_force,
@@ -277,13 +276,13 @@ class HuskySimBatch:
         row[24:27] = sim.com_position()
         row[27:30] = sim.com_velocity()
 
-    def _contact_sums(self, contacts: list[tuple[int, Any, Any, Any, Any]]
+    def _contact_sums(self, n: int, contacts: list[tuple[int, Any, Any, Any, Any]]
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``HuskySim.contact_sums`` of every robot at once, from (robot, geom, efc_address,
         frame, efc_force) of the robots with contacts. The same operations on the same values
         in the same order: products per contact, sums per foot in contact order from 0.0
-        (bincount adds its weights in order), then the square root of the squared norm."""
-        n = self.n
+        (bincount adds its weights in order), then the square root of the squared norm.
+        ``n``: the robots read (rows of the result)."""
         normal, tangential = np.zeros((n, 4)), np.zeros((n, 4))
         touches = np.zeros(n, dtype=bool)
         if not contacts:
@@ -313,21 +312,23 @@ class HuskySimBatch:
         tangential = np.sqrt(tx * tx + ty * ty + tz * tz).reshape(n, 4)
         return normal, tangential, touches
 
-    def read(self) -> SimReading:
-        """Everything the env reads per step, for every robot: one pass over the robots into
-        fresh (N, ...) buffers, the fields views or vectorised functions of them (equal, to the
-        bit, to ``HuskySim``'s getters). Foot and CoM positions and velocities come from the
-        model's sensors, which MuJoCo computes in the forward pass whose kinematics the getters
-        read; the contact sums run over every robot's contacts at once."""
+    def read(self, robots: np.ndarray | None = None) -> SimReading:
+        """Everything the env reads per step, for every robot (or the robots of the index array
+        ``robots``, in its order: the reading's rows): one pass over the robots into fresh
+        (n, ...) buffers, the fields views or vectorised functions of them (equal, to the bit,
+        to ``HuskySim``'s getters). Foot and CoM positions and velocities come from the model's
+        sensors, which MuJoCo computes in the forward pass whose kinematics the getters read;
+        the contact sums run over the robots' contacts at once."""
         get_state, spec = mujoco.mj_getState, self._read_spec
-        n, nq = self.n, self._sizes[0]
+        views = self._views if robots is None else [self._views[k] for k in robots]
+        n, nq = len(views), self._sizes[0]
         state_all = np.empty((n, self._read_size))
         xmat_all, force_all = np.empty((n, 9)), np.empty((n, self._sizes[2]))
         sensor_all = np.empty((n, self._sensor_width))
         contacts: list[Any] = []
         append = contacts.append
-        vector = self._vector_contacts
-        for k, (m, d, sim, xmat, force, sensors) in enumerate(self._views):
+        vector = n >= _VECTOR_CONTACTS_MIN
+        for k, (m, d, sim, xmat, force, sensors) in enumerate(views):
             get_state(m, d, state_all[k], spec)
             xmat_all[k] = xmat
             force_all[k] = force
@@ -344,7 +345,7 @@ class HuskySimBatch:
                 append((k, con.geom[:ncon], con.efc_address[:ncon], con.frame[:ncon],
                         d.efc_force))
         if vector:
-            normal, tangential, touches = self._contact_sums(contacts)
+            normal, tangential, touches = self._contact_sums(n, contacts)
         else:
             normal_l, tangential_l, touches_l = zip(*contacts)
             normal, tangential = np.array(normal_l), np.array(tangential_l)
