@@ -195,18 +195,16 @@ class HuskyBatch:
         st.gait_rate = (cfg.gait_rate * (1.0 + applied[:, -1]) if cfg.speed_action
                         else np.full(self.n, cfg.gait_rate))
         thrust = self._thrust_command(applied[:, :3] if cfg.uses_wrench else None)
-        self.sim.set_thrust(thrust)
         residual = None
         if cfg.uses_residual:
             residual = (applied[:, cfg.residual_slice] * self._residual_scale).reshape(-1, 4, 3)
         path = self.measured.path
-        self.sim.set_joint_targets(self.pipeline.step(residual, path[:, 0], path[:, 1],
-                                                      st.gait_rate))
-        self._apply_disturbances()
+        targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate)
+        self.sim.set_controls(targets, thrust, self._disturbances())
         self.sim.step(cfg.frame_skip)
 
-        diverged = self.sim.diverged()
         fresh = self._measure()
+        diverged = fresh.sim.diverged
         m = fresh.where(~diverged, self.measured)
         shown = st.previous_action if cfg.previous_action_delay else a
         kept = np.flatnonzero(~diverged)
@@ -248,7 +246,8 @@ class HuskyBatch:
             base_wrench = self.allocation.wrench(base)
         return self.allocation.allocate(base_wrench + wrench_action * self._wrench_scale)
 
-    def _apply_disturbances(self) -> None:
+    def _disturbances(self) -> np.ndarray:
+        """(N, 3) external force on each trunk this step (pushes, the rope), N, world."""
         cfg, st = self.config, self.state
         t = self.measured.sim.time
         for i in np.flatnonzero(t >= st.next_push):
@@ -265,7 +264,7 @@ class HuskyBatch:
             z = self.measured.sim.trunk_position[:, 2]
             force[:, 2] = np.maximum(0.0, cfg.rope_fraction * weight
                                      + cfg.rope_stiffness * (self._stand_z - z))
-        self.sim.apply_trunk_force(force)
+        return force
 
     # -- measurement --------------------------------------------------------------------------
     def _measure(self, robots: np.ndarray | None = None) -> Measurement:

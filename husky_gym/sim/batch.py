@@ -49,6 +49,7 @@ class SimReading:
     trunk_contact: np.ndarray  # (N,) bool: trunk or propulsion unit touches the scene
     com_position: np.ndarray  # (N, 3) whole robot's centre of mass, world, m
     com_velocity: np.ndarray  # (N, 3) its velocity, world, m/s
+    diverged: np.ndarray  # (N,) bool: state not finite, or MuJoCo flagged an unstable step
 
 
 # Robots from which read() sums contacts all at once in numpy (a fixed cost of a few numpy
@@ -147,7 +148,7 @@ class HuskySimBatch:
 
     # -- set-up, also after unpickling: ids, cached views of each MjData, scratch rows
     def _setup(self) -> None:
-        n, first = self.n, self.robots[0]
+        first = self.robots[0]
         model = first.model
         self._pool: _StepPool | None = None
         self._finalizer: weakref.finalize | None = None
@@ -162,11 +163,7 @@ class HuskySimBatch:
         self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
         self._bad_warnings = _index(np.array(first._bad_warnings))
         self._max_thrust = np.stack([s.max_thrust_n for s in self.robots])
-        self._state_spec = int(mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
-                               | mujoco.mjtState.mjSTATE_ACT)
         self._sizes = (model.nq, model.nv, model.nu, model.nsite)
-        self._state = np.empty((n, model.nq + model.nv + model.na))
-        self._warnings = np.empty((n, first.data.warning.number.size), dtype=np.int64)
         # The sensor block read() copies per robot (see husky_gym.robot.model): foot positions
         # (12), foot velocities (12), CoM position (3) and velocity (3), world frame.
         block = [names.foot_position_sensor(leg) for leg in names.LEGS]
@@ -179,17 +176,21 @@ class HuskySimBatch:
             raise ValueError("the model's read sensors are not one block of 3-vectors in order")
         self._sensor_width = 3 * len(block)
         self._read_spec = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
-                              | mujoco.mjtState.mjSTATE_QVEL)
-        self._read_size = 1 + model.nq + model.nv
+                              | mujoco.mjtState.mjSTATE_QVEL | mujoco.mjtState.mjSTATE_ACT)
+        self._read_size = 1 + model.nq + model.nv + model.na
+        self._warning_count = first.data.warning.number.size
         self._foot_of_geom, self._robot_geom = first._foot_of_geom, first._robot_geom
         self._trunk_geom = first._trunk_geom
         # Views into each MjData's fixed-size fields (their memory never moves): the
         # per-robot loop does no attribute look-ups for them.
         self._views = [(s.model, s.data, s, s.data.xmat[self._trunk], s.data.actuator_force,
-                        s.data.sensordata[lo:lo + self._sensor_width]) for s in self.robots]
-        self._warning_views = [(s.data.warning.number, self._warnings[k])
-                               for k, s in enumerate(self.robots)]
-        self._state_rows = [(s.model, s.data, self._state[k]) for k, s in enumerate(self.robots)]
+                        s.data.sensordata[lo:lo + self._sensor_width], s.data.warning.number)
+                       for s in self.robots]
+        actuators = np.concatenate([first._servos, first._thrusters])
+        if sorted(actuators.tolist()) != list(range(model.nu)):
+            raise ValueError("the model's actuators are not the 12 servos and 4 EDFs")
+        self._control_views = [(s.data.ctrl, s.data.xfrc_applied[self._trunk, :3])
+                               for s in self.robots]
 
     # -- pickling: threads do not pickle; the pool is rebuilt at the next step
     def __getstate__(self) -> dict[str, Any]:
@@ -258,14 +259,8 @@ class HuskySimBatch:
 
     def diverged(self) -> np.ndarray:
         """(N,) bool: the state is not finite or MuJoCo flagged an unstable step, as
-        ``HuskySim.diverged``."""
-        for number, row in self._warning_views:
-            row[:] = number
-        get_state, spec = mujoco.mj_getState, self._state_spec
-        for m, d, row in self._state_rows:
-            get_state(m, d, row, spec)
-        flagged = self._warnings[:, self._bad_warnings].any(axis=1)
-        return flagged | ~np.isfinite(self._state).all(axis=1)
+        ``HuskySim.diverged`` (``read().diverged``)."""
+        return self.read().diverged
 
     # -- reading
     def _read_sensor_block(self, sim: HuskySim, row: np.ndarray) -> None:
@@ -325,13 +320,15 @@ class HuskySimBatch:
         state_all = np.empty((n, self._read_size))
         xmat_all, force_all = np.empty((n, 9)), np.empty((n, self._sizes[2]))
         sensor_all = np.empty((n, self._sensor_width))
+        warnings_all = np.empty((n, self._warning_count), dtype=np.int64)
         contacts: list[Any] = []
         append = contacts.append
         vector = n >= _VECTOR_CONTACTS_MIN
-        for k, (m, d, sim, xmat, force, sensors) in enumerate(views):
+        for k, (m, d, sim, xmat, force, sensors, warnings) in enumerate(views):
             get_state(m, d, state_all[k], spec)
             xmat_all[k] = xmat
             force_all[k] = force
+            warnings_all[k] = warnings
             if sim.sensors_current:
                 sensor_all[k] = sensors
             else:
@@ -352,7 +349,7 @@ class HuskySimBatch:
             touches = np.array(touches_l, dtype=bool)
         a, dof = 1 + self._root_qpos, 1 + nq + self._root_dof
         qpos_all = state_all[:, 1:1 + nq]
-        qvel_all = state_all[:, 1 + nq:]
+        qvel_all = state_all[:, 1 + nq:1 + nq + self._sizes[1]]
         # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
         rotation_t = xmat_all.reshape(n, 3, 3).transpose(0, 2, 1)
         feet = sensor_all[:, :24].reshape(n, 2, 4, 3)
@@ -373,6 +370,8 @@ class HuskySimBatch:
             trunk_contact=touches,
             com_position=sensor_all[:, 24:27],
             com_velocity=sensor_all[:, 27:30],
+            diverged=(warnings_all[:, self._bad_warnings].any(axis=1)
+                      | ~np.isfinite(state_all[:, 1:]).all(axis=1)),
         )
 
     # -- writes, every robot
@@ -383,11 +382,26 @@ class HuskySimBatch:
         for k in self._selected(mask):
             self._pairs[k][1].ctrl[i] = q[k]
 
+    def set_controls(self, q: Any, thrust_n: Any, force_world: Any) -> None:
+        """Every robot's inputs for the next step at once: (N, 12) servo targets (rad), (N, 4)
+        EDF commands (N) and (N, 3) trunk forces (N, world), as ``set_joint_targets``,
+        ``set_thrust`` and ``apply_trunk_force`` would write them."""
+        ctrl = np.empty((self.n, self._sizes[2]))
+        ctrl[:, self._servo_index] = self._rows("q", q, (12,))
+        ctrl[:, self._thruster_index] = self._thrust_rows(thrust_n)
+        f = self._rows("force_world", force_world, (3,))
+        for (ctrl_view, force_view), ctrl_row, f_row in zip(self._control_views, ctrl, f):
+            ctrl_view[:] = ctrl_row
+            force_view[:] = f_row
+
+    def _thrust_rows(self, thrust_n: Any) -> np.ndarray:
+        t = self._rows("thrust_n", thrust_n, (4,))
+        return np.minimum(np.maximum(t, 0.0), self._max_thrust)
+
     def set_thrust(self, thrust_n: Any, mask: Any = None) -> None:
         """(N, 4) commanded thrust per EDF, N, clipped to [0, max], of the masked robots
         (None: all); the lag acts on it."""
-        t = self._rows("thrust_n", thrust_n, (4,))
-        t = np.minimum(np.maximum(t, 0.0), self._max_thrust)
+        t = self._thrust_rows(thrust_n)
         i = self._thruster_index
         for k in self._selected(mask):
             self._pairs[k][1].ctrl[i] = t[k]

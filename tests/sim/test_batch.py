@@ -42,6 +42,7 @@ def _getters(sim: HuskySim) -> dict[str, np.ndarray]:
         "foot_velocities": sim.foot_velocities_world(), "foot_normal": normal,
         "foot_tangential": tangential, "trunk_contact": np.bool_(touches),
         "com_position": sim.com_position(), "com_velocity": sim.com_velocity(),
+        "diverged": np.bool_(sim.diverged()),
     }
 
 
@@ -297,6 +298,25 @@ def test_writes_and_clipping(beam_model) -> None:
     q = np.arange(24.0).reshape(2, 12) * 0.01
     batch.set_joint_targets(q)
     np.testing.assert_array_equal(batch.robots[1].joint_targets(), q[1])
+
+
+def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-0.5, 0.5, (3, 12))
+    thrust = rng.uniform(-5.0, 30.0, (3, 4))  # outside [0, max] too: clipped alike
+    force = rng.normal(0.0, 5.0, (3, 3))
+    one, three = HuskySimBatch(beam_model, 3), HuskySimBatch(beam_model, 3)
+    one.reset()
+    three.reset()
+    one.set_controls(q, thrust, force)
+    three.set_joint_targets(q)
+    three.set_thrust(thrust)
+    three.apply_trunk_force(force)
+    for a, b in zip(one.robots, three.robots):
+        np.testing.assert_array_equal(a.data.ctrl, b.data.ctrl)
+        np.testing.assert_array_equal(a.data.xfrc_applied, b.data.xfrc_applied)
+    with pytest.raises(ValueError, match=r"thrust_n must have shape \(3, 4\)"):
+        one.set_controls(q, thrust[:2], force)
 
 
 def test_bad_arguments_fail_clearly(beam_model) -> None:
