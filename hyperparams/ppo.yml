@@ -58,3 +58,5 @@ HuskyNarrowPathPush-v2:
 HuskyWalk-v0: *husky-ppo
 HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
+# The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
+HuskyLabTrot-v0: *husky-ppo

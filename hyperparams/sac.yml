@@ -46,3 +46,5 @@ HuskyWalk-v0: *husky-sac
 HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
 HuskyNarrowPathPush-v1: *push
+# The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
+HuskyLabTrot-v0: *husky-sac

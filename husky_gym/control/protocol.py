@@ -23,6 +23,8 @@ class BalanceInput:
         pitch: (N,) trunk pitch, rad.
         roll_rate: (N,) gyro x (trunk frame), rad/s.
         pitch_rate: (N,) gyro y (trunk frame), rad/s.
+        yaw: (N,) trunk yaw (heading), rad.
+        yaw_rate: (N,) gyro z (trunk frame), rad/s.
         roll_error: (N,) inverted-pendulum lean of the support feet -> CoM line, rad.
         roll_error_rate: (N,) its time derivative (the lean rate), rad/s.
         thrust: (N, 4) thrust each EDF produces now (after its lag), N.
@@ -32,6 +34,8 @@ class BalanceInput:
     pitch: np.ndarray
     roll_rate: np.ndarray
     pitch_rate: np.ndarray
+    yaw: np.ndarray
+    yaw_rate: np.ndarray
     roll_error: np.ndarray
     roll_error_rate: np.ndarray
     thrust: np.ndarray

@@ -17,6 +17,8 @@ PUSHES = {"push_magnitude": (8.0, 12.0), "push_duration": (0.1, 0.1),
 PUSHES_V0 = {"push_magnitude": (20.0, 30.0), "push_duration": (0.1, 0.2),
              "push_interval": (2.0, 4.0)}
 
+LAB_ROPE = {"rope_fraction": 0.3, "rope_lowering_s": 3.0, "rope_stiffness": 2000.0}
+
 # The ids as released observed in ``previous_action`` the action of the step before the last
 # (``previous_action_delay=1``); their newer versions observe the action just applied.
 _RELEASED = {"previous_action_delay": 1}
@@ -28,9 +30,15 @@ ENV_IDS: dict[str, dict] = {
     "HuskyWalk-v1": {"scene": "flat"},
     "HuskyNarrowPath-v1": {"scene": "beam"},
     "HuskyNarrowPathPush-v2": {"scene": "beam", **PUSHES},
+    # The lab's set-up (thesis ch. 6): flat floor, cross feet, the trot of fig. 6.4 (0.1 m
+    # steps, 0.5 s cycle), the EDFs under the Pixhawk's Stabilize, and the support rope
+    # lowering the robot from its whole weight to a third of it over the first 3 s.
+    "HuskyLabTrot-v0": {"scene": "flat", "feet": "cross", "gait": "trot",
+                        "base_thrust": "stabilize", **LAB_ROPE},
 }
 # The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.
-LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2")
+LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2",
+              "HuskyLabTrot-v0")
 
 
 def register_envs() -> None:

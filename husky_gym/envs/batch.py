@@ -16,6 +16,7 @@ import numpy as np
 
 from husky_gym.control.protocol import ThrustController
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
+from husky_gym.control.stabilize import Stabilize, StabilizeGains
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs import signals
@@ -25,7 +26,7 @@ from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import LegPipeline
 from husky_gym.robot.model import build_model
-from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, SceneParams
+from husky_gym.robot.params import GRAVITY_MPS2, FootParams, RobotParams, SceneParams
 from husky_gym.sim.batch import HuskySimBatch
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends episodes
@@ -37,6 +38,9 @@ def base_thrust_controller(cfg: EnvConfig, robot: RobotParams, dt: float,
     if cfg.base_thrust == "pid":
         return RollPID(RollPIDGains(), robot.thruster.max_thrust_n, dt, n=n,
                        bias_thrust_n=cfg.bias_thrust)
+    if cfg.base_thrust == "stabilize":
+        return Stabilize(StabilizeGains(), np.array(robot.thruster.positions_m()),
+                         robot.thruster.max_thrust_n, dt, n=n, throttle_n=cfg.bias_thrust)
     if cfg.base_thrust == "mpc":  # the QP solver loads only for the envs that use it
         from husky_gym.control.thrust_mpc import ThrustMPC
 
@@ -83,7 +87,7 @@ class HuskyBatch:
         self.config = cfg = config
         self.n = n
         self.rngs = rngs
-        self.robot = RobotParams()
+        self.robot = RobotParams(foot=FootParams(kind=cfg.feet))
         self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
         self.sim = HuskySimBatch(build_model(self.robot, self.scene), n, threads=threads)
         self.sim.set_thrust_time_constant(cfg.thrust_lag)
@@ -259,22 +263,33 @@ class HuskyBatch:
         # Half a control step of slack: accumulated float time would otherwise add a step.
         force = np.zeros((self.n, 3))
         force[:, 1] = np.where(t < st.push_ends - 0.5 * self.dt, st.push_force, 0.0)
-        if cfg.rope_fraction > 0:
-            weight = self.sim.total_mass_kg * GRAVITY_MPS2
-            z = self.measured.sim.trunk_position[:, 2]
-            force[:, 2] = np.maximum(0.0, cfg.rope_fraction * weight
-                                     + cfg.rope_stiffness * (self._stand_z - z))
+        if cfg.rope_fraction > 0 or cfg.rope_lowering_s > 0:
+            force[:, 2] = self._rope_force(t)
         return force
+
+    def _rope_force(self, t: np.ndarray) -> np.ndarray:
+        """(N,) upward pull of the support rope at sim time t: its share of the weight (held
+        whole at first, lowered to ``rope_fraction`` over ``rope_lowering_s``) and a spring
+        about the standing height; a rope only pulls."""
+        cfg = self.config
+        share = np.full(self.n, cfg.rope_fraction)
+        if cfg.rope_lowering_s > 0:
+            left = np.maximum(0.0, 1.0 - t / cfg.rope_lowering_s)
+            share = share + (1.0 - share) * left
+        weight = self.sim.total_mass_kg * GRAVITY_MPS2
+        z = self.measured.sim.trunk_position[:, 2]
+        return np.maximum(0.0, share * weight + cfg.rope_stiffness * (self._stand_z - z))
 
     # -- measurement --------------------------------------------------------------------------
     def _measure(self, robots: np.ndarray | None = None) -> Measurement:
         """The measurement of every robot, or of the robots of the index array ``robots``."""
         if robots is None:
             return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance,
-                           self._mu, self.max_thrust, self.on_path, self.cone_params)
+                           self._mu, self.max_thrust, self.on_path, self.cone_params,
+                           self.robot.servo)
         return measure(self.sim.read(robots), self.pipeline.phase[robots],
                        self.pipeline.stance[robots], self._mu[robots], self.max_thrust,
-                       self.on_path, self.cone_params)
+                       self.on_path, self.cone_params, self.robot.servo)
 
     def _noise(self, robots: np.ndarray) -> np.ndarray | None:
         """(len(robots), obs size) observation noise of the robots of the index array, each

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from husky_gym.locomotion.gaits import GAITS
-from husky_gym.robot.params import SCENES, ThrusterParams
+from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
-BASE_THRUST_MODES = ("none", "pid", "mpc")
+BASE_THRUST_MODES = ("none", "pid", "mpc", "stabilize")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
 MAX_RENDER_SIZE = 8192  # pixels per side; the model's offscreen buffer is sized to the request
@@ -29,59 +29,117 @@ Range = tuple[float, float]
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Keyword arguments of ``HuskyEnv`` (units in the README's Arguments table)."""
+    """Keyword arguments of ``HuskyEnv`` and ``HuskyVectorEnv``, with defaults and ranges.
+
+    Each field's docstring (meaning, unit, allowed values) is the one source of the docs'
+    argument tables; a registered id overrides some defaults (``husky_gym.envs.ENV_IDS``).
+    """
 
     # world and gait
     scene: str = "flat"
-    gait: str | None = None  # None: trot on flat ground, narrow_trot on the beam
-    beam_width: float = 0.1  # m
-    frame_skip: int = 5  # physics steps (2 ms) per env step: 100 Hz control
-    gait_rate: float = 1.0  # speed of the gait's clock: cadence and forward speed scale with it
+    """Scene: ``flat`` ground, or ``beam``: a 0.1 m wide, 0.3 m high beam (a foot that misses
+    it drops)."""
+    gait: str | None = None
+    """Gait of the open-loop pipeline: ``trot``, ``pace``, ``walk`` or ``narrow_trot``; None:
+    ``trot`` on flat ground, ``narrow_trot`` (feet on the centre line) on the beam."""
+    beam_width: float = 0.1
+    """Beam width, m, in (0, 2]."""
+    feet: str = "point"
+    """Feet: ``point`` (a 15 mm sphere per leg) or ``cross`` (the lab's 3D-printed cross feet,
+    two 8 cm bars per leg); contacts, cone metrics and ``left_beam`` cover both."""
+    frame_skip: int = 5
+    """2 ms physics steps per env step, >= 1 (5: 100 Hz control)."""
+    gait_rate: float = 1.0
+    """Speed of the gait's clock, in (0, 3]: cadence and forward speed scale with it."""
     # actions
     action_mode: str = "wrench+residual"
-    speed_action: bool = False  # one more action entry a: the gait clock runs at gait_rate (1 + a)
+    """Action: ``wrench`` (3: thruster Fz, Mx, My), ``residual`` (12 foot offsets) or
+    ``wrench+residual`` (15, wrench first)."""
+    speed_action: bool = False
+    """One more action entry a, last: the gait's clock runs at ``gait_rate`` x (1 + a); -1
+    stops the gait, 1 doubles its speed (the channel of the ``mpc+erg`` governor)."""
     base_thrust: str = "none"
-    bias_thrust: float = 5.0  # N per EDF: the thrust of a zero wrench action in "none" mode
-    wrench_scale: tuple[float, float, float] = (20.0, 6.0, 3.0)  # action 1 = (Fz N, Mx N m, My N m)
-    residual_scale: tuple[float, float, float] = (0.03, 0.03, 0.03)  # action 1 = (x, y, z) m
+    """Controller under the wrench action: ``none`` (every EDF at ``bias_thrust``), ``pid``
+    (the roll PID), ``mpc`` (the thrust MPC) or ``stabilize`` (a flight controller's attitude
+    hold, as the lab's Pixhawk); an agent learns a correction on top."""
+    bias_thrust: float = 5.0
+    """Thrust per EDF of a zero wrench action with ``base_thrust="none"`` (and the PID's and
+    MPC's idle thrust), N, in [0, 20]."""
+    wrench_scale: tuple[float, float, float] = (20.0, 6.0, 3.0)
+    """Wrench of action 1: (Fz N, Mx N m, My N m), each >= 0."""
+    residual_scale: tuple[float, float, float] = (0.03, 0.03, 0.03)
+    """Foot offset of action 1: (x, y, z) m in the hip frames, each in [0, 0.2]."""
     # reward weights (reward = sum of weight x term; costs enter with a minus sign)
     forward_reward_weight: float = 1.0
+    """Reward per m/s of forward velocity, >= 0."""
     healthy_reward: float = 1.0
+    """Reward per step alive, >= 0."""
     roll_cost_weight: float = 10.0
+    """Cost per rad^2 of trunk roll, >= 0."""
     cone_cost_weight: float = 0.1
+    """Cost per unit of the feet's summed friction-cone cost, >= 0."""
     thrust_cost_weight: float = 0.05
+    """Cost per unit of sum over EDFs of (thrust / 20 N)^2, >= 0."""
     action_rate_cost_weight: float = 0.01
+    """Cost per unit of the squared change of the action, >= 0."""
     # termination
-    max_roll: float = 0.6  # rad
-    min_trunk_clearance: float = 0.3  # m above the surface the robot started on
-    max_trunk_rise: float = 0.15  # m above the standing height: higher, the thrust lifted it off
+    max_roll: float = 0.6
+    """Largest |trunk roll| before the episode ends (``roll_limit``), rad, in (0, pi]."""
+    min_trunk_clearance: float = 0.3
+    """Lowest trunk height above the surface the robot started on (``trunk_low`` below it),
+    m, >= 0."""
+    max_trunk_rise: float = 0.15
+    """Largest rise of the trunk above its standing height (``trunk_high``: the thrust lifted
+    the robot off), m, > 0."""
     # reset and realism, all seeded from reset(seed=...)
-    reset_noise_scale: float = 0.01  # rad on joints, rad/s on joint velocities
-    push_magnitude: Range = (0.0, 0.0)  # N, lateral, random sign
-    push_duration: Range = (0.1, 0.2)  # s
-    push_interval: Range = (2.0, 4.0)  # s between the end of a push and the next
-    friction_range: Range = (1.0, 1.0)  # scale of the nominal friction 0.6
-    beam_width_range: Range = (1.0, 1.0)  # scale of beam_width (beam scene only)
-    trunk_mass_range: Range = (1.0, 1.0)  # scale of the nominal trunk mass
-    thrust_gain_range: Range = (1.0, 1.0)  # produced / commanded thrust
-    servo_gain_range: Range = (1.0, 1.0)  # scale of servo stiffness and damping
-    thrust_lag: float = 0.06  # s, first-order EDF lag; 0 = none
-    action_latency: int = 0  # control steps between an action and its effect
-    observation_noise_scale: float = 0.0  # multiplies the per-group noise std
-    rope_fraction: float = 0.0  # share of body weight carried by the support rope
-    rope_stiffness: float = 200.0  # N/m around the standing height
-    # observation of the previous action: 0 shows the action just applied; 1 the one before it
-    # (the v0 ids and HuskyNarrowPathPush-v1 as released)
+    reset_noise_scale: float = 0.01
+    """Uniform noise on the joint angles (rad) and rates (rad/s) at reset, >= 0."""
+    push_magnitude: Range = (0.0, 0.0)
+    """Lateral push force at the trunk, drawn per push, random sign, N; pair >= 0."""
+    push_duration: Range = (0.1, 0.2)
+    """Duration of a push, drawn per push, s; pair >= 0."""
+    push_interval: Range = (2.0, 4.0)
+    """Time from the end of one push to the start of the next, drawn per push, s; pair > 0."""
+    friction_range: Range = (1.0, 1.0)
+    """Scale of the nominal friction 0.6, drawn per episode; pair > 0."""
+    beam_width_range: Range = (1.0, 1.0)
+    """Scale of ``beam_width``, drawn per episode (beam scene only); pair > 0."""
+    trunk_mass_range: Range = (1.0, 1.0)
+    """Scale of the trunk's mass and inertia, drawn per episode; pair > 0."""
+    thrust_gain_range: Range = (1.0, 1.0)
+    """Produced / commanded thrust, drawn per episode; pair > 0."""
+    servo_gain_range: Range = (1.0, 1.0)
+    """Scale of the servos' stiffness and damping, drawn per episode; pair > 0."""
+    thrust_lag: float = 0.06
+    """Time constant of the EDFs' first-order lag, s, >= 0 (0: none)."""
+    action_latency: int = 0
+    """Control steps between an action and its effect, >= 0."""
+    observation_noise_scale: float = 0.0
+    """Multiplies the per-group Gaussian noise of the observation, >= 0 (0: none)."""
+    rope_fraction: float = 0.0
+    """Share of the body weight carried by the experiment's support rope, in [0, 1]."""
+    rope_stiffness: float = 200.0
+    """Stiffness of the rope's spring around the standing height, N/m, >= 0."""
+    rope_lowering_s: float = 0.0
+    """Time over which the rope's share falls linearly from the whole weight (1) to
+    ``rope_fraction`` after a reset, s, >= 0 (0: ``rope_fraction`` from the start)."""
     previous_action_delay: int = 0
+    """0: the observation's ``previous_action`` is the action just applied; 1: the one before
+    it (the released ids' behaviour)."""
     # rendering
     render_mode: str | None = None
+    """``human`` (a window; needs a display), ``rgb_array``, ``depth_array`` or None."""
     width: int = 640
+    """Frame width, px, in [1, 8192]."""
     height: int = 480
-    camera_name: str | None = "track"  # a camera of the model; None: MuJoCo's free camera
+    """Frame height, px, in [1, 8192]."""
+    camera_name: str | None = "track"
+    """Camera of the model (``track`` follows the trunk); None: MuJoCo's free camera."""
 
     def __post_init__(self) -> None:
         _to_python_types(self)
         _one_of("scene", self.scene, SCENES)
+        _one_of("feet", self.feet, FOOT_KINDS)
         if self.gait is not None:
             _one_of("gait", self.gait, tuple(GAITS))
         _one_of("action_mode", self.action_mode, ACTION_MODES)
@@ -110,7 +168,7 @@ class EnvConfig:
         for name in ("forward_reward_weight", "healthy_reward", "roll_cost_weight",
                      "cone_cost_weight", "thrust_cost_weight", "action_rate_cost_weight",
                      "reset_noise_scale", "thrust_lag", "observation_noise_scale",
-                     "rope_stiffness"):
+                     "rope_stiffness", "rope_lowering_s"):
             _number(name, getattr(self, name), low=0.0)
         _number("max_roll", self.max_roll, low=0.0, high=math.pi, low_open=True)
         _number("min_trunk_clearance", self.min_trunk_clearance, low=0.0)

@@ -14,7 +14,9 @@ import numpy as np
 
 from husky_gym.control.protocol import BalanceInput
 from husky_gym.control.roll_pid import support_lean
+from husky_gym.dynamics.energy import servo_power
 from husky_gym.dynamics.friction import ConeMetricParams, ConeMetrics, cone_metrics
+from husky_gym.robot.params import ServoParams
 from husky_gym.sim.batch import SimReading
 
 
@@ -32,6 +34,8 @@ class Measurement:
         gait_phase: (N,) gait phase in [0, 1).
         stance: (N, 4) scheduled stance flags.
         thrust_fraction: (N, 4) produced thrust / the EDF maximum.
+        servo_power_w: (N,) electrical power the 12 servos draw, W (``servo_power``).
+        servo_current_a: (N,) the current that is at the servos' supply voltage, A.
     """
 
     sim: SimReading
@@ -42,6 +46,8 @@ class Measurement:
     gait_phase: np.ndarray
     stance: np.ndarray
     thrust_fraction: np.ndarray
+    servo_power_w: np.ndarray
+    servo_current_a: np.ndarray
 
     @property
     def n(self) -> int:
@@ -52,6 +58,7 @@ class Measurement:
         s = self.sim
         return BalanceInput(roll=s.trunk_rpy[:, 0], pitch=s.trunk_rpy[:, 1],
                             roll_rate=s.angvel_body[:, 0], pitch_rate=s.angvel_body[:, 1],
+                            yaw=s.trunk_rpy[:, 2], yaw_rate=s.angvel_body[:, 2],
                             roll_error=self.roll_error, roll_error_rate=self.roll_error_rate,
                             thrust=s.thrust)
 
@@ -70,11 +77,12 @@ class Measurement:
 
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
-            cone_params: ConeMetricParams) -> Measurement:
+            cone_params: ConeMetricParams, servo: ServoParams) -> Measurement:
     """The step's ``Measurement`` from the sim's reading and the gait's schedule.
 
     ``mu`` (N,) is each robot's foot friction coefficient; ``on_path`` selects the beam's path
-    pose (the centre line is world y = 0, heading is the trunk's yaw).
+    pose (the centre line is world y = 0, heading is the trunk's yaw); ``servo`` holds the
+    servos' electrical parameters.
     """
     cone = cone_metrics(reading.foot_normal, reading.foot_tangential, reading.foot_velocities,
                         mu, cone_params)
@@ -85,9 +93,11 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
         path = np.stack([reading.trunk_position[:, 1], reading.trunk_rpy[:, 2]], axis=1)
     else:
         path = np.zeros((reading.trunk_position.shape[0], 2))
+    power, current = servo_power(reading.joint_torques, reading.joint_velocities, servo)
     return Measurement(sim=reading, cone=cone, roll_error=roll_error,
                        roll_error_rate=roll_error_rate, path=path, gait_phase=gait_phase,
-                       stance=stance, thrust_fraction=reading.thrust / max_thrust_n)
+                       stance=stance, thrust_fraction=reading.thrust / max_thrust_n,
+                       servo_power_w=power, servo_current_a=current)
 
 
 def _merge(new: object, old: object, keep: np.ndarray) -> object:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement
 from husky_gym.envs.observation import ObservationLayout
@@ -98,6 +99,7 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
         y_position=s.trunk_position[:, 1].copy(),
         x_velocity=x_velocity,
         roll=s.trunk_rpy[:, 0].copy(),
+        yaw=s.trunk_rpy[:, 2].copy(),
         roll_error=m.roll_error,
         roll_error_rate=m.roll_error_rate,
         cone_utilisation=m.cone.utilisation,
@@ -108,15 +110,73 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
         gait_phase=m.gait_phase,
         gait_rate=gait_rate,
         stance=m.stance,
+        servo_power_w=m.servo_power_w,
+        servo_current_a=m.servo_current_a,
         failure=FAILURE_NAMES[failure],
     )
     return out
 
 
-INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "roll",
+INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "roll", "yaw",
              "roll_error", "roll_error_rate", "cone_utilisation", "foot_slip",
              "foot_normal_force", "thrust", "thrust_command", "gait_phase", "gait_rate",
-             "stance", "failure")
+             "stance", "servo_power_w", "servo_current_a", "failure")
 
-__all__ = ["FAILURES", "INFO_KEYS", "REWARD_KEYS", "REWARD_TERMS", "failure_codes", "info",
-           "observation", "reward_terms", "total_reward"]
+_CONE = ConeMetricParams()
+# What each term, failure and info key means: the one source of the docs' tables (a test holds
+# that every entry of REWARD_TERMS, FAILURES and INFO_KEYS has one).
+REWARD_DOCS = {
+    "forward": "``forward_reward_weight`` x forward (world x) velocity of the trunk, m/s",
+    "alive": "``healthy_reward`` every step",
+    "roll": "-``roll_cost_weight`` x trunk roll^2, rad^2",
+    "cone": "-``cone_cost_weight`` x the feet's summed friction-cone cost: per foot "
+            f"clip((u - {_CONE.utilisation_margin:g}) / {1 - _CONE.utilisation_margin:.1f}, "
+            f"0, 1) + min(slip / {_CONE.slip_speed_ref_mps:g} m/s, 1), with the cone "
+            "utilisation u = |F_t| / (mu F_n)",
+    "thrust": "-``thrust_cost_weight`` x sum over EDFs of (thrust / 20 N)^2",
+    "action_rate": "-``action_rate_cost_weight`` x squared change of the action",
+}
+FAILURE_DOCS = {
+    "physics_diverged": "non-finite or unstable state; the step reports the last finite "
+                        "state and the next reset works",
+    "trunk_low": "trunk below ``min_trunk_clearance`` above the surface it started on",
+    "trunk_high": "trunk more than ``max_trunk_rise`` above its standing height: the four "
+                  "EDFs lift 80 N against the robot's 43 N, and a walking env is not a "
+                  "flying one",
+    "trunk_contact": "trunk or propulsion unit touches the scene",
+    "roll_limit": "|trunk roll| above ``max_roll``",
+    "left_beam": f"a foot {BEAM_DROP_M:g} m below the beam's top (beam scene)",
+}
+# key: (shape in a single env, unit, meaning); a vector env adds a leading axis N.
+INFO_DOCS: dict[str, tuple[str, str, str]] = {
+    **{f"reward_{name}": ("()", "-", f"reward term {name!r}: {REWARD_DOCS[name]}")
+       for name in REWARD_TERMS},
+    "cost": ("()", "feet", "number of feet violating the friction cone this step (in "
+             f"contact with utilisation >= {_CONE.violation_utilisation:g} or slip >= "
+             f"{_CONE.violation_slip_mps:g} m/s): the safe-RL cost"),
+    "x_position": ("()", "m", "trunk position along the world x axis (forward)"),
+    "y_position": ("()", "m", "trunk position along the world y axis (beam: lateral offset)"),
+    "x_velocity": ("()", "m/s", "trunk's forward (world x) velocity, from its position "
+                   "change over the env step"),
+    "roll": ("()", "rad", "trunk roll (positive: left side up)"),
+    "roll_error": ("()", "rad", "inverted-pendulum roll: lean of the support feet -> CoM "
+                   "line from vertical, what the roll PID and the MPC balance"),
+    "roll_error_rate": ("()", "rad/s", "rate of ``roll_error`` (CoM velocity relative to "
+                        "the support feet), the MPC's rate state"),
+    "cone_utilisation": ("(4,)", "-", "|F_t| / (mu F_n) per foot, FR FL BR BL; 0 out of "
+                         "contact"),
+    "foot_slip": ("(4,)", "m/s", "horizontal speed of each foot in contact"),
+    "foot_normal_force": ("(4,)", "N", "normal contact force per foot"),
+    "thrust": ("(4,)", "N", "thrust each EDF produces (after the lag)"),
+    "thrust_command": ("(4,)", "N", "thrust commanded to each EDF this step"),
+    "gait_phase": ("()", "-", "phase of the gait's clock, in [0, 1)"),
+    "gait_rate": ("()", "-", "speed of the gait's clock this step (``gait_rate`` x (1 + a) "
+                  "with ``speed_action``)"),
+    "stance": ("(4,)", "bool", "feet the gait schedules in stance"),
+    "failure": ("str or None", "-", "why the episode terminated (a name of FAILURES); None "
+                "while it runs"),
+}
+
+__all__ = ["FAILURES", "FAILURE_DOCS", "INFO_DOCS", "INFO_KEYS", "REWARD_DOCS", "REWARD_KEYS",
+           "REWARD_TERMS", "failure_codes", "info", "observation", "reward_terms",
+           "total_reward"]

@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 
 from husky_gym.policies.base import Policy
-from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy
+from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy, StabilizePolicy
 from husky_gym.policies.erg import GovernedPolicy
 from husky_gym.policies.mpc import MPCPolicy
 from husky_gym.policies.shipped import shipped_agents
@@ -19,6 +19,7 @@ BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
     OpenLoopPolicy.name: OpenLoopPolicy,
     RollPIDPolicy.name: RollPIDPolicy,
     MPCPolicy.name: MPCPolicy,
+    StabilizePolicy.name: StabilizePolicy,
     # The explicit reference governor on the gait's speed (envs with speed_action=True).
     "mpc+erg": lambda env: GovernedPolicy(env, MPCPolicy(env)),
     "pid+erg": lambda env: GovernedPolicy(env, RollPIDPolicy(env)),
@@ -63,4 +64,4 @@ def make(name: str | os.PathLike, env: gym.Env) -> Policy:
 
 
 __all__ = ["BASELINES", "GovernedPolicy", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy",
-           "allowed_names", "check_name", "make"]
+           "StabilizePolicy", "allowed_names", "check_name", "make"]

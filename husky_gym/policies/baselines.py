@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
+from husky_gym.control.stabilize import Stabilize, StabilizeGains
 from husky_gym.policies.thrust import ThrustPolicy, husky_thrust_env
 
 
@@ -47,5 +48,25 @@ class RollPIDPolicy(ThrustPolicy):
         def controller(n: int) -> RollPID:
             return RollPID(gains or RollPIDGains(), batch.max_thrust, batch.dt, n=n,
                            bias_thrust_n=cfg.bias_thrust)
+
+        super().__init__(env, self.name, controller)
+
+
+class StabilizePolicy(ThrustPolicy):
+    """A flight controller's "Stabilize" (attitude hold on roll, pitch and yaw, mixed onto the
+    EDFs as on an X quadrotor) as a wrench action: the lab's Pixhawk set-up, the same
+    ``Stabilize`` as ``base_thrust="stabilize"``, its throttle at the env's ``bias_thrust``.
+    Reads roll and yaw from ``info``, pitch and the gyro from the observation."""
+
+    name = "stabilize"
+
+    def __init__(self, env: gym.Env, gains: StabilizeGains | None = None) -> None:
+        husky = husky_thrust_env(env, self.name)
+        cfg, batch = husky.config, husky.batch
+        positions = np.array(batch.robot.thruster.positions_m())
+
+        def controller(n: int) -> Stabilize:
+            return Stabilize(gains or StabilizeGains(), positions, batch.max_thrust, batch.dt,
+                             n=n, throttle_n=cfg.bias_thrust)
 
         super().__init__(env, self.name, controller)

@@ -72,6 +72,7 @@ class ThrustPolicy:
 
         return BalanceInput(roll=column("roll"), pitch=rp[:, 1].copy(),
                             roll_rate=gyro[:, 0].copy(), pitch_rate=gyro[:, 1].copy(),
+                            yaw=column("yaw"), yaw_rate=gyro[:, 2].copy(),
                             roll_error=column("roll_error"),
                             roll_error_rate=column("roll_error_rate"),
                             thrust=observation[:, self._thrust] * self.max_thrust)

@@ -143,6 +143,15 @@ class ServoParams:
     max_speed_rad_s: float = 25.0  # [lab] joint speed, enforced by the firmware rate limiter
     armature_kgm2: float = 0.01  # assumed reflected rotor inertia (30:1 harmonic drive)
     joint_damping_nms_per_rad: float = 0.05  # assumed gearbox friction
+    # Electrical model of a servo for its power draw (``dynamics.energy.servo_power``):
+    # Antigravity 4006 KV380, k_t = 8.27 / KV = 0.022 N m/A at the rotor, x 30 (CSF-11-30) x
+    # 0.8 assumed drive efficiency at the output; phase resistance assumed.
+    torque_constant_nm_per_a: float = 0.52  # assumed, output side
+    winding_resistance_ohm: float = 0.28  # assumed
+    supply_voltage_v: float = 30.0  # [lab] the bench supply of the thesis' current figures
+    # Per drive at the supply with the motors enabled and no load: the thesis' 1.7 A at 30 V
+    # for the 12 servos held on the rope (which then carries the weight) / 12 [thesis 6.1].
+    idle_current_a: float = 1.7 / 12
 
     def __post_init__(self) -> None:
         _positive("servo.kp_nm_per_rad", self.kp_nm_per_rad)
@@ -151,6 +160,10 @@ class ServoParams:
         _positive("servo.max_speed_rad_s", self.max_speed_rad_s)
         _non_negative("servo.armature_kgm2", self.armature_kgm2)
         _non_negative("servo.joint_damping_nms_per_rad", self.joint_damping_nms_per_rad)
+        _positive("servo.torque_constant_nm_per_a", self.torque_constant_nm_per_a)
+        _non_negative("servo.winding_resistance_ohm", self.winding_resistance_ohm)
+        _positive("servo.supply_voltage_v", self.supply_voltage_v)
+        _non_negative("servo.idle_current_a", self.idle_current_a)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ class SimReading:
     linvel_body: np.ndarray  # (N, 3) trunk origin velocity, body frame, m/s
     joint_positions: np.ndarray  # (N, 12) rad
     joint_velocities: np.ndarray  # (N, 12) rad/s
+    joint_torques: np.ndarray  # (N, 12) torque each servo applies now, N m
     thrust: np.ndarray  # (N, 4) thrust each EDF produces now (after the lag), N
     foot_positions: np.ndarray  # (N, 4, 3) foot centre points, world, m
     foot_velocities: np.ndarray  # (N, 4, 3) foot centre velocities, world, m/s
@@ -362,6 +363,7 @@ class HuskySimBatch:
             linvel_body=np.matmul(rotation_t, state_all[:, dof:dof + 3, None])[..., 0],
             joint_positions=qpos_all[:, self._joint_q_cols],
             joint_velocities=qvel_all[:, self._joint_v_cols],
+            joint_torques=force_all[:, self._servo_index],
             thrust=force_all[:, self._thruster_cols],
             foot_positions=feet[:, 0],
             foot_velocities=feet[:, 1],

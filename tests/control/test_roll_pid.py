@@ -327,7 +327,8 @@ def test_the_pid_is_a_thrust_controller_on_the_gyro() -> None:
     assert controller.n == n
     for _ in range(10):
         fields = {name: rng.normal(0.0, 0.1, n) for name in
-                  ("roll", "pitch", "roll_rate", "pitch_rate", "roll_error", "roll_error_rate")}
+                  ("roll", "pitch", "roll_rate", "pitch_rate", "yaw", "yaw_rate", "roll_error",
+                   "roll_error_rate")}
         measured = BalanceInput(thrust=np.full((n, 4), 5.0), **fields)
         thrust = controller(measured)
         # The lean and the gyro's roll rate; not the lean rate.

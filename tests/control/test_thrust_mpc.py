@@ -48,7 +48,8 @@ def _measurements(n: int, steps: int, seed: int = 0) -> list[BalanceInput]:
                          0.0, 20.0)
         out.append(BalanceInput(roll=np.array([r.normal(0.0, 0.01) for r in rngs]),
                                 pitch=state[:, 1].copy(), roll_rate=state[:, 2] * 0.3,
-                                pitch_rate=state[:, 3].copy(), roll_error=state[:, 0].copy(),
+                                pitch_rate=state[:, 3].copy(), yaw=np.zeros(len(rngs)),
+                                yaw_rate=np.zeros(len(rngs)), roll_error=state[:, 0].copy(),
                                 roll_error_rate=state[:, 2].copy(), thrust=thrust))
     return out
 

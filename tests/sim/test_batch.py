@@ -38,6 +38,7 @@ def _getters(sim: HuskySim) -> dict[str, np.ndarray]:
         "trunk_rpy": sim.trunk_rpy(), "gravity_body": sim.gravity_body(),
         "angvel_body": sim.trunk_angvel_body(), "linvel_body": sim.trunk_linvel_body(),
         "joint_positions": sim.joint_positions(), "joint_velocities": sim.joint_velocities(),
+        "joint_torques": sim.servo_torques(),
         "thrust": sim.thrust(), "foot_positions": sim.foot_positions_world(),
         "foot_velocities": sim.foot_velocities_world(), "foot_normal": normal,
         "foot_tangential": tangential, "trunk_contact": np.bool_(touches),
