@@ -11,7 +11,7 @@ CONTROL_HZ = 100  # default frame_skip 5 x 2 ms
 EPISODE_S = 10.0
 # Lateral pushes at the trunk every 2-4 s. v1: 8-12 N for 0.1 s (0.8-1.2 N s), around the
 # impulse (~1 N s) at which the roll PID survives about half the time. v0: 20-30 N for 0.1-0.2 s,
-# the thesis-sized pushes that carry every controller measured off the beam (README).
+# the thesis-sized pushes that carry every controller measured off the beam (docs: Results).
 PUSHES = {"push_magnitude": (8.0, 12.0), "push_duration": (0.1, 0.1),
           "push_interval": (2.0, 4.0)}
 PUSHES_V0 = {"push_magnitude": (20.0, 30.0), "push_duration": (0.1, 0.2),
@@ -32,8 +32,9 @@ ENV_IDS: dict[str, dict] = {
     "HuskyNarrowPathPush-v2": {"scene": "beam", **PUSHES},
     # The lab's set-up (thesis ch. 6): flat floor, cross feet, the trot of fig. 6.4 (0.1 m
     # steps, 0.5 s cycle), the EDFs under the Pixhawk's Stabilize, and the support rope
-    # lowering the robot from its whole weight to a third of it over the first 3 s.
-    "HuskyLabTrot-v0": {"scene": "flat", "feet": "cross", "gait": "trot",
+    # lowering the robot from its whole weight to 30 % of it over the first 3 s; the gait in
+    # the thesis firmware's 5-point Bezier convention.
+    "HuskyLabTrot-v0": {"scene": "flat", "feet": "cross", "gait": "trot", "gait_curve": "thesis",
                         "base_thrust": "stabilize", **LAB_ROPE},
 }
 # The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.

@@ -92,8 +92,8 @@ class HuskyBatch:
         self.sim = HuskySimBatch(build_model(self.robot, self.scene), n, threads=threads)
         self.sim.set_thrust_time_constant(cfg.thrust_lag)
         self.dt = self.sim.timestep * cfg.frame_skip
-        self.pipeline = LegPipeline(gait(cfg.gait_name), self.robot, self.dt, _GAIT_SCHEDULE_S,
-                                    n=n)
+        self.pipeline = LegPipeline(gait(cfg.gait_name, curve=cfg.gait_curve), self.robot,
+                                    self.dt, _GAIT_SCHEDULE_S, n=n)
         self.allocation = ThrusterAllocation.from_params(self.robot.thruster)
         self.max_thrust = self.robot.thruster.max_thrust_n
         self.controller = base_thrust_controller(cfg, self.robot, self.dt, n)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from husky_gym.locomotion.gaits import GAITS
+from husky_gym.locomotion.gaits import CURVES, GAITS
 from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
@@ -42,6 +42,10 @@ class EnvConfig:
     gait: str | None = None
     """Gait of the open-loop pipeline: ``trot``, ``pace``, ``walk`` or ``narrow_trot``; None:
     ``trot`` on flat ground, ``narrow_trot`` (feet on the centre line) on the beam."""
+    gait_curve: str = "smooth"
+    """Swing curves of the gait: ``smooth`` (8 control points, velocity and acceleration
+    continuous, the apex at the step height) or ``thesis`` (the thesis' firmware: 5 control
+    points, only the middle one raised, so the apex is 3/8 of the step height)."""
     beam_width: float = 0.1
     """Beam width, m, in (0, 2]."""
     feet: str = "point"
@@ -140,6 +144,7 @@ class EnvConfig:
         _to_python_types(self)
         _one_of("scene", self.scene, SCENES)
         _one_of("feet", self.feet, FOOT_KINDS)
+        _one_of("gait_curve", self.gait_curve, CURVES)
         if self.gait is not None:
             _one_of("gait", self.gait, tuple(GAITS))
         _one_of("action_mode", self.action_mode, ACTION_MODES)

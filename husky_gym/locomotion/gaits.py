@@ -60,6 +60,13 @@ DEFAULT_DEGREE = 7
 MIN_DEGREE = 6
 """Smallest degree that fits the swing profile: 3 end conditions per end plus a free apex."""
 
+CURVES = ("smooth", "thesis")
+"""Swing curve conventions of ``GaitTable.curve``."""
+THESIS_DEGREE = 4
+"""The thesis' curves: n = 5 control points per trajectory."""
+THESIS_APEX = 3.0 / 8.0
+"""Apex of a 5-point curve whose middle point alone is raised, as a fraction of that point."""
+
 _EVENT_TOL = 1e-9  # phases closer than this are one event
 _FLAT_TOL_M = 1e-12  # a block whose z points stay this close to zero is a stance block
 
@@ -85,6 +92,11 @@ class GaitTable:
         swing_out_m: lateral outward excursion at mid-swing [m], >= 0 (0 for normal gaits).
         on_centre_line: feet are placed on the path centre line under the trunk
             (y = -hip_y in each hip frame) instead of under the hips.
+        curve: swing convention, one of ``CURVES``: ``smooth`` (degree-7 curves joining the
+            stance with continuous velocity and acceleration, the apex at ``step_height_m``)
+            or ``thesis`` (the thesis' firmware: n = 5 control points per trajectory, x
+            evenly spaced, only the middle point raised to ``step_height_m``, so the apex is
+            3/8 of it and the feet change velocity at touch-down and lift-off).
     """
 
     period_s: float
@@ -94,6 +106,7 @@ class GaitTable:
     step_height_m: float
     swing_out_m: float = 0.0
     on_centre_line: bool = False
+    curve: str = "smooth"
 
     def __post_init__(self) -> None:
         period = _real("period_s", self.period_s)
@@ -123,6 +136,8 @@ class GaitTable:
             values[name] = _real(name, getattr(self, name))
             if values[name] < 0.0:
                 raise ValueError(f"{name} must be >= 0 m, got {values[name]}")
+        if self.curve not in CURVES:
+            raise ValueError(f"curve must be one of {CURVES}, got {self.curve!r}")
         if not isinstance(self.on_centre_line, (bool, np.bool_)):
             raise ValueError(f"on_centre_line must be a bool, got {self.on_centre_line!r}")
         # Frozen: store the normalised values through object.__setattr__.
@@ -132,6 +147,16 @@ class GaitTable:
         for name, value in values.items():
             object.__setattr__(self, name, value)
         object.__setattr__(self, "on_centre_line", bool(self.on_centre_line))
+
+    @property
+    def apex_fraction(self) -> float:
+        """Peak of a swing's lift (and swing-out) as a fraction of its control value."""
+        return THESIS_APEX if self.curve == "thesis" else 1.0
+
+    @property
+    def apex_m(self) -> float:
+        """Highest lift of a swinging foot above the stance [m]."""
+        return self.step_height_m * self.apex_fraction
 
     @property
     def swing_s(self) -> float:
@@ -361,11 +386,28 @@ def swing_curves(table: GaitTable, degree: int = DEFAULT_DEGREE) -> FloatArray:
     return curves
 
 
+def thesis_swing_curves(table: GaitTable) -> FloatArray:
+    """Each foot's swing in the thesis' convention, (4, 3, 5) control points relative to
+    neutral [m]: x evenly from -L*duty/2 to +L*duty/2, z (0, 0, h, 0, 0), y likewise with the
+    swing-out; the apex is 3/8 of h and of the swing-out."""
+    half = 0.5 * table.step_length_m * table.duty
+    middle = np.zeros(THESIS_DEGREE + 1)
+    middle[THESIS_DEGREE // 2] = 1.0
+    curves = np.empty((N_LEGS, 3, THESIS_DEGREE + 1))
+    curves[:, 0] = np.linspace(-half, half, THESIS_DEGREE + 1)
+    curves[:, 1] = OUTWARD_Y[:, None] * table.swing_out_m * middle
+    curves[:, 2] = table.step_height_m * middle
+    return curves
+
+
 def _cycle_curves(table: GaitTable, degree: int) -> tuple[FloatArray, FloatArray, BoolArray]:
     """Per-block curves relative to neutral (k, 4, 3, n), durations (k,), contact (k, 4)."""
     events = table.events()
     bounds = [*events, 1.0]
-    swing = swing_curves(table, degree)
+    if table.curve == "thesis":
+        degree, swing = THESIS_DEGREE, thesis_swing_curves(table)
+    else:
+        swing = swing_curves(table, degree)
     swing_frac = 1.0 - table.duty
     half = 0.5 * table.step_length_m * table.duty
     phase = np.asarray(table.phase)
@@ -394,13 +436,14 @@ def _cycle_curves(table: GaitTable, degree: int) -> tuple[FloatArray, FloatArray
 def gait_sequence(table: GaitTable, repeats: int = 1, degree: int = DEFAULT_DEGREE) -> GaitSequence:
     """Build the thesis blocks of ``table``: one block between consecutive gait events.
 
-    Position, velocity and acceleration are continuous across every block boundary and across
-    repeats. ``start_offset_m`` is each foot's position at gait phase 0 relative to neutral.
+    Position is continuous across every block boundary and across repeats, velocity and
+    acceleration too for ``curve="smooth"`` (``degree`` is the smooth curves'; the thesis' have
+    5 points). ``start_offset_m`` is each foot's position at gait phase 0 relative to neutral.
     """
     curves, durations, contact = _cycle_curves(table, degree)
     start = curves[0, :, :, 0].copy()
     disp = curves - curves[:, :, :, :1]
-    blocks = disp.reshape(-1, degree + 1)
+    blocks = disp.reshape(-1, curves.shape[-1])
     return GaitSequence(blocks, durations, repeats, contact, start)
 
 

@@ -221,8 +221,8 @@ class GaitScheduler:
             gait_sequence(table, int(cycles), degree),
             neutral_m,
             half_step_s=table.period_s / 2.0 if half_step_s is None else half_step_s,
-            lift_m=table.step_height_m,
-            swing_out_m=table.swing_out_m,
+            lift_m=table.apex_m,
+            swing_out_m=table.swing_out_m * table.apex_fraction,
             on_centre_line=table.on_centre_line,
             hip_offsets_m=hip_offsets_m,
         )
