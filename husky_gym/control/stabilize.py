@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from husky_gym.control.protocol import BalanceInput
+from husky_gym.robot.params import ThrusterParams
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,16 @@ class Stabilize:
         self.heading = np.zeros(self.n)
         self.heading_set = np.zeros(self.n, dtype=bool)
         self._limits = np.array([[g.integral_limit_rad_s for g in self._axes]])
+
+    @classmethod
+    def for_thrusters(cls, thruster: ThrusterParams, dt: float, n: int, throttle_n: float,
+                      gains: StabilizeGains | None = None) -> Stabilize:
+        """The attitude hold on a ``ThrusterParams`` layout: its positions, limit, rotor drag
+        and spin signs."""
+        return cls(gains or StabilizeGains(), np.array(thruster.positions_m()),
+                   thruster.max_thrust_n, dt, n=n, throttle_n=throttle_n,
+                   spin=thruster.drag_torque_sign,
+                   drag_torque_per_thrust_m=thruster.drag_torque_per_thrust_m)
 
     @property
     def _axes(self) -> tuple[AxisGains, AxisGains, AxisGains]:

@@ -6,9 +6,12 @@ EDF order is the leg order FR, FL, BR, BL. Each EDF pushes along its own axis on
 in [0, max_thrust_n]. The maps and the allocation take a leading batch axis (one row per robot)
 and treat every row alike: row k of a batch gives, to the bit, what row k alone gives.
 
-The controlled wrench is ``w = (Fz, Mx, My)``: vertical force, roll torque, pitch torque. The
-remaining components of the full wrench (Fx, Fy, Mz) are whatever the layout makes them: zero for
-vertical axes, a lateral force and a yaw twist for tilted ones.
+The controlled wrench is ``w = (Fz, Mx, My)``: vertical force, roll torque, pitch torque, or with
+``yaw=True`` ``(Fz, Mx, My, Mz)``. The remaining components of the full wrench are whatever the
+layout makes them: zero for vertical axes without rotor drag, a lateral force and a yaw twist
+for tilted ones. Each EDF's rotor drag torque (``drag_torque_m``: N m per N of thrust about its
+own axis, signed, alternating as on an X quadrotor) makes the twist pattern (FR + BL) - (FL +
+BR) a yaw torque.
 
 Reachable set of the default layout (vertical axes, EDFs at (+-x, +-y) = (+-0.12, +-0.15) m,
 F = max_thrust_n = 20 N each). Writing L and R for the left and right side totals and Fr, Bk for
@@ -42,9 +45,12 @@ from husky_gym.robot.params import ThrusterParams
 
 N_THRUSTERS = 4
 DEFAULT_PRIORITY: tuple[float, float, float] = (1.0, 10.0, 3.0)
+# With yaw: roll first still; 1 N m of yaw error counts like 1 N of vertical force.
+DEFAULT_PRIORITY_YAW: tuple[float, float, float, float] = (1.0, 10.0, 3.0, 1.0)
 
-# Row indices of (Fz, Mx, My) in the full wrench (Fx, Fy, Fz, Mx, My, Mz).
+# Row indices of (Fz, Mx, My) and (Fz, Mx, My, Mz) in the full wrench (Fx, Fy, Fz, Mx, My, Mz).
 _CONTROLLED_ROWS = (2, 3, 4)
+_CONTROLLED_ROWS_YAW = (2, 3, 4, 5)
 
 # Every EDF is either free or held at its lower or upper bound: 3**4 = 81 patterns; the first
 # (all free) is the unconstrained solution that allocate() tries before the rest.
@@ -59,7 +65,7 @@ _RANK_TOL = 1e-12
 # Requests beyond this (N, N m) are scaled down uniformly; the layout's reach is ~1e2.
 _HUGE = 1e12
 
-_PriorityKey = tuple[float, float, float]
+_PriorityKey = tuple[float, ...]
 
 
 def _array(parameter: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -101,6 +107,9 @@ class ThrusterAllocation:
         axes: (4, 3) thrust directions in the trunk frame (normalised here; must be non-zero).
         max_thrust_n: upper force bound of every EDF, N (the lower bound is 0).
         reference_m: (3,) point in the trunk frame the torques are taken about, m.
+        drag_torque_m: (4,) rotor drag torque of each EDF about its own axis per N of thrust,
+            N m / N, signed (0: none).
+        yaw: control (Fz, Mx, My, Mz) instead of (Fz, Mx, My).
     """
 
     def __init__(
@@ -109,6 +118,8 @@ class ThrusterAllocation:
         axes: Sequence[Sequence[float]] | np.ndarray,
         max_thrust_n: float,
         reference_m: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+        drag_torque_m: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0, 0.0),
+        yaw: bool = False,
     ) -> None:
         positions = _array("positions_m", positions_m, (N_THRUSTERS, 3))
         directions = _array("axes", axes, (N_THRUSTERS, 3))
@@ -120,24 +131,35 @@ class ThrusterAllocation:
         if fmax < 0:
             raise ValueError(f"max_thrust_n must be >= 0 N, got {fmax!r}")
         reference = _array("reference_m", reference_m, (3,))
+        drag = _array("drag_torque_m", drag_torque_m, (N_THRUSTERS,))
+        if not isinstance(yaw, (bool, np.bool_)):
+            raise ValueError(f"yaw must be True or False, got {yaw!r}")
 
         self._positions = _frozen(positions)
         self._axes = _frozen(directions)
         self._reference = _frozen(reference)
         self._fmax = fmax
         levers = positions - reference
-        self._full = _frozen(np.vstack([directions.T, np.cross(levers, directions).T]))
-        self._b = _frozen(self._full[list(_CONTROLLED_ROWS)].copy())
+        torques = np.cross(levers, directions) + drag[:, None] * directions
+        self._full = _frozen(np.vstack([directions.T, torques.T]))
+        self.yaw = bool(yaw)
+        self._m = 4 if yaw else 3  # controlled wrench components
+        self._default_priority = DEFAULT_PRIORITY_YAW if yaw else DEFAULT_PRIORITY
+        rows = _CONTROLLED_ROWS_YAW if yaw else _CONTROLLED_ROWS
+        self._b = _frozen(self._full[list(rows)].copy())
         self._box_tol = _BOX_TOL * max(fmax, 1.0)
         self._cache: dict[_PriorityKey, tuple] = {}
         self._roll_table = self._roll_vertices()
 
     @classmethod
     def from_params(
-        cls, thruster: ThrusterParams, reference_m: Sequence[float] = (0.0, 0.0, 0.0)
+        cls, thruster: ThrusterParams, reference_m: Sequence[float] = (0.0, 0.0, 0.0),
+        yaw: bool = False,
     ) -> ThrusterAllocation:
-        """The allocation of a ``ThrusterParams`` layout, torques about ``reference_m``."""
-        return cls(thruster.positions_m(), thruster.axes(), thruster.max_thrust_n, reference_m)
+        """The allocation of a ``ThrusterParams`` layout (its rotor drag included), torques
+        about ``reference_m``; ``yaw`` controls Mz too."""
+        return cls(thruster.positions_m(), thruster.axes(), thruster.max_thrust_n, reference_m,
+                   thruster.drag_torques_m(), yaw)
 
     # -- layout -----------------------------------------------------------------------------
 
@@ -163,7 +185,8 @@ class ThrusterAllocation:
 
     @property
     def matrix(self) -> np.ndarray:
-        """(3, 4) B: EDF forces [N] to (Fz [N], Mx [N m], My [N m]) (read-only)."""
+        """(3, 4) B: EDF forces [N] to (Fz [N], Mx [N m], My [N m]); (4, 4) with Mz for
+        ``yaw`` (read-only)."""
         return self._b
 
     @property
@@ -174,7 +197,8 @@ class ThrusterAllocation:
     # -- forward map ------------------------------------------------------------------------
 
     def wrench(self, forces_n: Sequence[float] | np.ndarray) -> np.ndarray:
-        """(..., 3) controlled wrench (Fz [N], Mx, My [N m]) of (..., 4) EDF forces [N].
+        """(..., 3) controlled wrench (Fz [N], Mx, My [N m]) of (..., 4) EDF forces [N]; (..., 4)
+        with Mz for ``yaw``.
 
         Each set of four forces is one BLAS vector-matrix product, the same call for a (4,)
         input as for every row of an (N, 4) one, so row k of a batch is the wrench of row k
@@ -199,16 +223,17 @@ class ThrusterAllocation:
     def allocate(
         self,
         wrench: Sequence[float] | np.ndarray,
-        priority: Sequence[float] | np.ndarray = DEFAULT_PRIORITY,
+        priority: Sequence[float] | np.ndarray | None = None,
     ) -> np.ndarray:
         """EDF forces (N, 4) [N] in [0, max_thrust_n] that best produce each of N wrenches.
 
         Args:
             wrench: (N, 3) requested (Fz [N], Mx [N m], My [N m]) about the reference point, one
-                row per robot; a (3,) request gives (4,) forces.
-            priority: (3,) weights p >= 0 of the wrench error, the same for every row; the result
-                minimises sum_k (p_k (B f - w)_k)^2. The default trades 1 N m of roll error like
-                10 N of vertical force: roll is what keeps the robot on the beam.
+                row per robot; a (3,) request gives (4,) forces. (N, 4) with Mz for ``yaw``.
+            priority: (3,) (or (4,) for ``yaw``) weights p >= 0 of the wrench error, the same for
+                every row; the result minimises sum_k (p_k (B f - w)_k)^2. None: the default,
+                which trades 1 N m of roll error like 10 N of vertical force (roll is what keeps
+                the robot on the beam) and, with yaw, 1 N m of yaw error like 1 N.
 
         Among the forces that minimise that error equally well (B has a null space: the twist
         pattern for the default layout) it returns the one closest to equal sharing, i.e. to
@@ -228,14 +253,15 @@ class ThrusterAllocation:
 
         Rows are independent: row k of the result is, to the bit, the result for row k alone.
         """
+        m = self._m
         try:
             w = np.asarray(wrench, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"wrench must be numbers of shape (3,) or (N, 3), got {wrench!r}") \
-                from exc
-        if w.shape != (3,) and (w.ndim != 2 or w.shape[1] != 3):
-            raise ValueError(f"wrench must have shape (3,) or (N, 3), got shape {w.shape}")
-        rows = w.reshape(-1, 3)
+            raise ValueError(f"wrench must be numbers of shape ({m},) or (N, {m}), got "
+                             f"{wrench!r}") from exc
+        if w.shape != (m,) and (w.ndim != 2 or w.shape[1] != m):
+            raise ValueError(f"wrench must have shape ({m},) or (N, {m}), got shape {w.shape}")
+        rows = w.reshape(-1, m)
         # One reduction checks finiteness and size at once (NaN fails the comparison).
         if not np.abs(rows).max(initial=0.0) <= _HUGE:
             if not np.isfinite(rows).all():
@@ -246,6 +272,8 @@ class ThrusterAllocation:
             huge = big > _HUGE
             rows = np.where(huge[:, None], rows * (_HUGE / np.where(huge, big, 1.0))[:, None],
                             rows)
+        if priority is None:
+            priority = self._default_priority
         tables = None
         if isinstance(priority, tuple):
             try:
@@ -261,7 +289,7 @@ class ThrusterAllocation:
         return forces[0] if w.ndim == 1 else forces
 
     def _solve_rows(self, w: np.ndarray, tables: tuple) -> np.ndarray:
-        """Optimal forces (N, 4) for a finite (N, 3) float array, N >= 1, with entries at most
+        """Optimal forces (N, 4) for a finite (N, m) float array, N >= 1, with entries at most
         1e12 in size (``allocate`` scales larger ones down).
 
         Each product is one BLAS call per row (numpy's stacked matmul), the call one row alone
@@ -314,10 +342,10 @@ class ThrusterAllocation:
         return forces
 
     def _priority_key(self, priority: object) -> _PriorityKey:
-        p = _array("priority", priority, (3,))
+        p = _array("priority", priority, (self._m,))
         if np.any(p < 0) or not np.any(p > 0):
             raise ValueError(f"priority must be >= 0 with at least one > 0, got {p.tolist()!r}")
-        return (float(p[0]), float(p[1]), float(p[2]))
+        return tuple(float(v) for v in p)
 
     def _tables(self, p_key: _PriorityKey) -> tuple:
         """Per-pattern affine maps for one validated priority, cached under it.
@@ -331,12 +359,12 @@ class ThrusterAllocation:
         pinvs = {}
         for free in itertools.product((False, True), repeat=N_THRUSTERS):
             idx = np.flatnonzero(free)
-            k = np.zeros((N_THRUSTERS, 3))
+            k = np.zeros((N_THRUSTERS, self._m))
             if idx.size:
                 k[idx] = np.linalg.pinv(weighted_b[:, idx], rcond=_RANK_TOL)
             pinvs[free] = k
         n = len(_PATTERNS)
-        gain = np.empty((n, N_THRUSTERS, 3))
+        gain = np.empty((n, N_THRUSTERS, self._m))
         base0 = np.empty((n, N_THRUSTERS))
         base1 = np.empty((n, N_THRUSTERS))
         eye = np.eye(N_THRUSTERS)
@@ -351,7 +379,7 @@ class ThrusterAllocation:
             base1[i] = project @ free_mask.astype(float)
         equal_dir = weighted_b @ np.ones(N_THRUSTERS)
         box_scale = self._fmax * float(np.abs(weighted_b).sum())
-        gain = gain.reshape(n * N_THRUSTERS, 3)
+        gain = gain.reshape(n * N_THRUSTERS, self._m)
         # Views of pattern 0 (all free), which allocate() tries first.
         tables = (p, weighted_b, equal_dir, float(equal_dir @ equal_dir),
                   box_scale, gain, base0, base1, gain[:N_THRUSTERS], base0[0], base1[0])

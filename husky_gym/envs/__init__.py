@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from husky_gym.robot.params import EDF_DRAG_TORQUE_PER_THRUST_M
+
 CONTROL_HZ = 100  # default frame_skip 5 x 2 ms
 EPISODE_S = 10.0
 # Lateral pushes at the trunk every 2-4 s. v1: 8-12 N for 0.1 s (0.8-1.2 N s), around the
@@ -18,6 +20,8 @@ PUSHES_V0 = {"push_magnitude": (20.0, 30.0), "push_duration": (0.1, 0.2),
              "push_interval": (2.0, 4.0)}
 
 LAB_ROPE = {"rope_fraction": 0.3, "rope_lowering_s": 3.0, "rope_stiffness": 2000.0}
+# The EDFs' rotor drag (assumed size), so the Stabilize base and the action's Mz can yaw.
+LAB_YAW = {"edf_drag_torque": EDF_DRAG_TORQUE_PER_THRUST_M, "wrench_axes": "Fz Mx My Mz"}
 
 # The ids as released observed in ``previous_action`` the action of the step before the last
 # (``previous_action_delay=1``); their newer versions observe the action just applied.
@@ -33,9 +37,9 @@ ENV_IDS: dict[str, dict] = {
     # The lab's set-up (thesis ch. 6): flat floor, cross feet, the trot of fig. 6.4 (0.1 m
     # steps, 0.5 s cycle), the EDFs under the Pixhawk's Stabilize, and the support rope
     # lowering the robot from its whole weight to 30 % of it over the first 3 s; the gait in
-    # the thesis firmware's 5-point Bezier convention.
+    # the thesis firmware's 5-point Bezier convention; rotor drag gives the EDFs yaw authority.
     "HuskyLabTrot-v0": {"scene": "flat", "feet": "cross", "gait": "trot", "gait_curve": "thesis",
-                        "base_thrust": "stabilize", **LAB_ROPE},
+                        "base_thrust": "stabilize", **LAB_ROPE, **LAB_YAW},
 }
 # The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.
 LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2",

@@ -16,7 +16,7 @@ import numpy as np
 
 from husky_gym.control.protocol import ThrustController
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
-from husky_gym.control.stabilize import Stabilize, StabilizeGains
+from husky_gym.control.stabilize import Stabilize
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs import signals
@@ -26,7 +26,13 @@ from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import LegPipeline
 from husky_gym.robot.model import build_model
-from husky_gym.robot.params import GRAVITY_MPS2, FootParams, RobotParams, SceneParams
+from husky_gym.robot.params import (
+    GRAVITY_MPS2,
+    FootParams,
+    RobotParams,
+    SceneParams,
+    ThrusterParams,
+)
 from husky_gym.sim.batch import HuskySimBatch
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends episodes
@@ -39,8 +45,7 @@ def base_thrust_controller(cfg: EnvConfig, robot: RobotParams, dt: float,
         return RollPID(RollPIDGains(), robot.thruster.max_thrust_n, dt, n=n,
                        bias_thrust_n=cfg.bias_thrust)
     if cfg.base_thrust == "stabilize":
-        return Stabilize(StabilizeGains(), np.array(robot.thruster.positions_m()),
-                         robot.thruster.max_thrust_n, dt, n=n, throttle_n=cfg.bias_thrust)
+        return Stabilize.for_thrusters(robot.thruster, dt, n, cfg.bias_thrust)
     if cfg.base_thrust == "mpc":  # the QP solver loads only for the envs that use it
         from husky_gym.control.thrust_mpc import ThrustMPC
 
@@ -87,20 +92,25 @@ class HuskyBatch:
         self.config = cfg = config
         self.n = n
         self.rngs = rngs
-        self.robot = RobotParams(foot=FootParams(kind=cfg.feet))
+        self.robot = RobotParams(
+            foot=FootParams(kind=cfg.feet),
+            thruster=ThrusterParams(drag_torque_per_thrust_m=cfg.edf_drag_torque))
         self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
         self.sim = HuskySimBatch(build_model(self.robot, self.scene), n, threads=threads)
         self.sim.set_thrust_time_constant(cfg.thrust_lag)
         self.dt = self.sim.timestep * cfg.frame_skip
         self.pipeline = LegPipeline(gait(cfg.gait_name, curve=cfg.gait_curve), self.robot,
                                     self.dt, _GAIT_SCHEDULE_S, n=n)
-        self.allocation = ThrusterAllocation.from_params(self.robot.thruster)
+        self.allocation = ThrusterAllocation.from_params(self.robot.thruster,
+                                                         yaw=cfg.yaw_wrench)
         self.max_thrust = self.robot.thruster.max_thrust_n
         self.controller = base_thrust_controller(cfg, self.robot, self.dt, n)
         self.cone_params = ConeMetricParams()
         self._idle = np.full((n, 4), cfg.bias_thrust)
         self._bias_wrench = self.allocation.wrench(self._idle)
-        self._wrench_scale = np.asarray(cfg.wrench_scale, dtype=float)
+        # (Fz, Mx, My[, Mz]) of wrench action 1.
+        self.wrench_scale = np.array(cfg.wrench_scale + ((cfg.yaw_torque_scale,)
+                                                         if cfg.yaw_wrench else ()), dtype=float)
         self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
         self.on_path = cfg.scene == "beam"
         self._support_z = self.scene.support_height_m
@@ -198,7 +208,7 @@ class HuskyBatch:
             applied = a
         st.gait_rate = (cfg.gait_rate * (1.0 + applied[:, -1]) if cfg.speed_action
                         else np.full(self.n, cfg.gait_rate))
-        thrust = self._thrust_command(applied[:, :3] if cfg.uses_wrench else None)
+        thrust = self._thrust_command(applied[:, :cfg.wrench_size] if cfg.uses_wrench else None)
         residual = None
         if cfg.uses_residual:
             residual = (applied[:, cfg.residual_slice] * self._residual_scale).reshape(-1, 4, 3)
@@ -248,7 +258,7 @@ class HuskyBatch:
             return base.copy()
         if base_wrench is None:
             base_wrench = self.allocation.wrench(base)
-        return self.allocation.allocate(base_wrench + wrench_action * self._wrench_scale)
+        return self.allocation.allocate(base_wrench + wrench_action * self.wrench_scale)
 
     def _disturbances(self) -> np.ndarray:
         """(N, 3) external force on each trunk this step (pushes, the rope), N, world."""

@@ -17,7 +17,10 @@ import numpy as np
 from husky_gym.locomotion.gaits import CURVES, GAITS
 from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 
+_MAX_DRAG_TORQUE_M = 0.1  # N m per N: ten times the assumed size
+
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
+WRENCH_AXES = ("Fz Mx My", "Fz Mx My Mz")
 BASE_THRUST_MODES = ("none", "pid", "mpc", "stabilize")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
@@ -59,6 +62,10 @@ class EnvConfig:
     action_mode: str = "wrench+residual"
     """Action: ``wrench`` (3: thruster Fz, Mx, My), ``residual`` (12 foot offsets) or
     ``wrench+residual`` (15, wrench first)."""
+    wrench_axes: str = "Fz Mx My"
+    """The wrench in the action: ``"Fz Mx My"`` (vertical force, roll and pitch torque) or
+    ``"Fz Mx My Mz"`` (and the yaw torque, which the EDFs produce through their rotor drag,
+    ``edf_drag_torque``)."""
     speed_action: bool = False
     """One more action entry a, last: the gait's clock runs at ``gait_rate`` x (1 + a); -1
     stops the gait, 1 doubles its speed (the channel of the ``mpc+erg`` governor)."""
@@ -71,6 +78,12 @@ class EnvConfig:
     MPC's idle thrust), N, in [0, 20]."""
     wrench_scale: tuple[float, float, float] = (20.0, 6.0, 3.0)
     """Wrench of action 1: (Fz N, Mx N m, My N m), each >= 0."""
+    yaw_torque_scale: float = 0.4
+    """Yaw torque Mz of action 1 with ``wrench_axes="Fz Mx My Mz"``, N m, >= 0."""
+    edf_drag_torque: float = 0.0
+    """Each EDF's rotor drag torque about its axis per N of thrust, m (N m / N), in [0, 0.1],
+    the signs alternating as on an X quadrotor, so thrust differences yaw the robot; 0: none
+    (as published); 0.011 is the assumed size for these 90 mm EDFs."""
     residual_scale: tuple[float, float, float] = (0.03, 0.03, 0.03)
     """Foot offset of action 1: (x, y, z) m in the hip frames, each in [0, 0.2]."""
     # reward weights (reward = sum of weight x term; costs enter with a minus sign)
@@ -148,6 +161,7 @@ class EnvConfig:
         if self.gait is not None:
             _one_of("gait", self.gait, tuple(GAITS))
         _one_of("action_mode", self.action_mode, ACTION_MODES)
+        _one_of("wrench_axes", self.wrench_axes, WRENCH_AXES)
         _one_of("base_thrust", self.base_thrust, BASE_THRUST_MODES)
         if self.render_mode is not None:
             _one_of("render_mode", self.render_mode, RENDER_MODES)
@@ -173,12 +187,13 @@ class EnvConfig:
         for name in ("forward_reward_weight", "healthy_reward", "roll_cost_weight",
                      "cone_cost_weight", "thrust_cost_weight", "action_rate_cost_weight",
                      "reset_noise_scale", "thrust_lag", "observation_noise_scale",
-                     "rope_stiffness", "rope_lowering_s"):
+                     "rope_stiffness", "rope_lowering_s", "yaw_torque_scale"):
             _number(name, getattr(self, name), low=0.0)
         _number("max_roll", self.max_roll, low=0.0, high=math.pi, low_open=True)
         _number("min_trunk_clearance", self.min_trunk_clearance, low=0.0)
         _number("max_trunk_rise", self.max_trunk_rise, low=0.0, low_open=True)
         _number("rope_fraction", self.rope_fraction, low=0.0, high=1.0)
+        _number("edf_drag_torque", self.edf_drag_torque, low=0.0, high=_MAX_DRAG_TORQUE_M)
         _range("push_magnitude", self.push_magnitude, low=0.0)
         _range("push_duration", self.push_duration, low=0.0)
         _range("push_interval", self.push_interval, low=0.0, low_open=True)
@@ -201,14 +216,22 @@ class EnvConfig:
         return "residual" in self.action_mode
 
     @property
+    def yaw_wrench(self) -> bool:
+        return self.wrench_axes.endswith("Mz")
+
+    @property
+    def wrench_size(self) -> int:
+        """Entries of the wrench in the action (0 without one)."""
+        return (4 if self.yaw_wrench else 3) * self.uses_wrench
+
+    @property
     def action_size(self) -> int:
-        return 3 * self.uses_wrench + 12 * self.uses_residual + int(self.speed_action)
+        return self.wrench_size + 12 * self.uses_residual + int(self.speed_action)
 
     @property
     def residual_slice(self) -> slice:
         """Where the 12 foot residuals sit in the action (after the wrench)."""
-        start = 3 * self.uses_wrench
-        return slice(start, start + 12)
+        return slice(self.wrench_size, self.wrench_size + 12)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:

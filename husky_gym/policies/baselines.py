@@ -63,10 +63,9 @@ class StabilizePolicy(ThrustPolicy):
     def __init__(self, env: gym.Env, gains: StabilizeGains | None = None) -> None:
         husky = husky_thrust_env(env, self.name)
         cfg, batch = husky.config, husky.batch
-        positions = np.array(batch.robot.thruster.positions_m())
 
         def controller(n: int) -> Stabilize:
-            return Stabilize(gains or StabilizeGains(), positions, batch.max_thrust, batch.dt,
-                             n=n, throttle_n=cfg.bias_thrust)
+            return Stabilize.for_thrusters(batch.robot.thruster, batch.dt, n, cfg.bias_thrust,
+                                           gains)
 
         super().__init__(env, self.name, controller)

@@ -55,7 +55,7 @@ class ThrustPolicy:
         self.max_thrust = float(batch.max_thrust)
         self.allocation = batch.allocation  # the env's: torques about the trunk origin
         self.bias_wrench = self.allocation.wrench(np.full(4, float(cfg.bias_thrust)))
-        self.scale = np.asarray(cfg.wrench_scale, dtype=float)
+        self.scale = batch.wrench_scale  # (Fz, Mx, My[, Mz]) of wrench action 1
         self.size = cfg.action_size
         self.dtype = (env.single_action_space if isinstance(env, gym.vector.VectorEnv)
                       else env.action_space).dtype
@@ -81,7 +81,7 @@ class ThrustPolicy:
         """(N, k) actions whose wrench part makes the env produce ``thrust`` (N, 4)."""
         action = np.zeros((thrust.shape[0], self.size))
         with np.errstate(divide="ignore", invalid="ignore"):
-            action[:, :3] = np.where(self.scale > 0,
+            action[:, :self.scale.size] = np.where(self.scale > 0,
                                      (self.allocation.wrench(thrust) - self.bias_wrench)
                                      / self.scale, 0.0)
         return np.clip(action, -1.0, 1.0).astype(self.dtype)

@@ -155,7 +155,8 @@ def _add_propulsion_unit(spec: mujoco.MjSpec, trunk: mujoco.MjsBody,
     unit.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.015, 0, 0],
                   fromto=[0, 0, 0, 0, 0, -th.unit_z_m], rgba=list(_LINK_RGBA), contype=0,
                   conaffinity=0, group=1, density=0)
-    for leg_name, pos, axis in zip(names.LEGS, th.positions_m(), th.axes()):
+    for leg_name, pos, axis, drag in zip(names.LEGS, th.positions_m(), th.axes(),
+                                         th.drag_torques_m()):
         local = [pos[0], pos[1], pos[2] - th.unit_z_m]
         tilt = math.atan2(axis[1], axis[2])
         quat = _quat_about_x(-tilt)
@@ -168,7 +169,8 @@ def _add_propulsion_unit(spec: mujoco.MjSpec, trunk: mujoco.MjsBody,
         act = spec.add_actuator(name=names.thruster(leg_name),
                                 target=names.thruster_site(leg_name),
                                 trntype=mujoco.mjtTrn.mjTRN_SITE)
-        act.gear = [0, 0, 1, 0, 0, 0]  # force along the site's z axis: the thrust axis
+        # Force along the site's z axis (the thrust axis) and the rotor's drag torque about it.
+        act.gear = [0, 0, 1, 0, 0, drag]
         act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT  # first-order spool-up lag
         act.dynprm = [th.time_constant_s] + [0.0] * 9
         act.gaintype = mujoco.mjtGain.mjGAIN_FIXED

@@ -20,6 +20,9 @@ GRAVITY_MPS2 = 9.81  # standard gravity, also MuJoCo's default; the one value th
 
 FootKind = Literal["point", "cross"]
 FOOT_KINDS: tuple[str, ...] = ("point", "cross")
+# Assumed rotor drag torque per N of thrust of a 90 mm EDF: its ideal induced power at 20 N
+# (T^1.5 / sqrt(2 rho A) = 716 W) over a 30,000 rpm rotor gives 0.23 N m, 0.011 m per N.
+EDF_DRAG_TORQUE_PER_THRUST_M = 0.011
 
 
 def require(condition: bool, parameter: str, allowed: str, value: object) -> None:
@@ -202,6 +205,11 @@ class ThrusterParams:
     unit_z_m: float = 0.27  # assumed height of the unit's centre above the body centre
     duct_diameter_m: float = 0.09  # assumed EDF duct (fan) diameter, for the power model
     air_density_kg_m3: float = 1.225  # sea-level standard air
+    # Rotor drag: each EDF's reaction torque on the unit about its own axis, per N of thrust
+    # (0: not modelled, as published; EDF_DRAG_TORQUE_PER_THRUST_M is the assumed size), with
+    # the signs alternating as on an X quadrotor (FR and BL one way, FL and BR the other).
+    drag_torque_per_thrust_m: float = 0.0
+    drag_torque_sign: tuple[float, float, float, float] = (1.0, -1.0, -1.0, 1.0)
 
     def __post_init__(self) -> None:
         require(is_finite_number(self.max_thrust_n) and self.max_thrust_n >= 0,
@@ -214,12 +222,24 @@ class ThrusterParams:
         _positive("thruster.unit_mass_kg", self.unit_mass_kg)
         _positive("thruster.duct_diameter_m", self.duct_diameter_m)
         _positive("thruster.air_density_kg_m3", self.air_density_kg_m3)
+        require(is_finite_number(self.drag_torque_per_thrust_m)
+                and 0 <= self.drag_torque_per_thrust_m <= 0.1,
+                "thruster.drag_torque_per_thrust_m", "in [0, 0.1] N m per N",
+                self.drag_torque_per_thrust_m)
+        require(len(self.drag_torque_sign) == 4
+                and all(v in (-1.0, 1.0) for v in self.drag_torque_sign),
+                "thruster.drag_torque_sign", "four signs (+1 or -1), FR FL BR BL",
+                self.drag_torque_sign)
 
     def positions_m(self) -> tuple[tuple[float, float, float], ...]:
         """EDF positions in the trunk frame, order FR, FL, BR, BL."""
         return tuple(
             (sx * self.x_m, sy * self.y_m, self.z_m) for sx, sy in SIGNS_FR_FL_BR_BL
         )
+
+    def drag_torques_m(self) -> tuple[float, ...]:
+        """Signed rotor drag torque of each EDF about its axis per N of thrust, N m / N."""
+        return tuple(s * self.drag_torque_per_thrust_m for s in self.drag_torque_sign)
 
     def axes(self) -> tuple[tuple[float, float, float], ...]:
         """Unit thrust directions in the trunk frame; tilt leans each axis away from the centre."""
@@ -243,7 +263,7 @@ class ContactParams:
 
 @dataclass(frozen=True)
 class SimParams:
-    """Physics options; the timestep was chosen for servo stability (see README)."""
+    """Physics options; the timestep was chosen for servo stability (docs: Robot model)."""
 
     timestep_s: float = 0.002
     integrator: str = "implicitfast"  # implicit damping keeps the stiff servos stable
