@@ -1,13 +1,15 @@
-# Two commands do everything on a fresh machine: `make demo` and `make test`.
+# Two commands do everything on a fresh machine: `make demo` and `make test`; `make docs` builds
+# the documentation site into site/.
 PYTHON ?= python3
 VENV ?= .venv
 # torch first, pinned: on these machines torch==2.13.0 is a CPU build on disk (no CUDA download).
 TORCH_SPEC ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.husky-gym-installed
+DOCS_STAMP := $(VENV)/.husky-gym-docs-installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint setup clean
+.PHONY: demo test lint docs setup clean
 
 setup: $(STAMP)
 
@@ -28,18 +30,35 @@ DEMO_EPISODES ?= 20
 NOMINAL := "friction_range=(1.0,1.0)" "trunk_mass_range=(1.0,1.0)" "thrust_gain_range=(1.0,1.0)" "beam_width_range=(1.0,1.0)"
 demo: $(STAMP)
 	mkdir -p results
+	@date +%s > results/.demo_start
 	$(PY) -m husky_gym.training.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
 	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
 	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --eval-freq 100000 --eval-episodes 10 --run-dir results/demo_runs --no-progress-bar --verbose 0
 	$(PY) evaluate.py --policies open-loop pid mpc ppo-narrowpath-push-v2 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	@echo ""
+	@echo "make demo finished in $$(( ($$(date +%s) - $$(cat results/.demo_start)) / 60 )) min $$(( ($$(date +%s) - $$(cat results/.demo_start)) % 60 )) s. Results:"
+	@echo "  results/walk_flat/, results/walk_beam/   the walks with the roll PID: figures, snapshot (summaries: results/walk_*.json)"
+	@echo "  results/demo_runs/ppo/HuskyNarrowPathPush-v2_1/   the trained agent (best_model.zip), its evaluations, TensorBoard logs (tb/)"
+	@echo "  results/eval/results.md   the evaluation table above (results.csv: every episode, results.json)"
+	@echo "  results/eval/comparison.png   success with 95 % intervals, distance, roll, cone violations, energy"
+	@echo "  results/eval/<env id>/   traces.png and one MP4 per policy, for each env"
 
 test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 	$(PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
+# The documentation site: the docs extra, then MkDocs with --strict (broken links, missing pages
+# and undocumented markers fail); the site lands in site/.
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict
+
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install --quiet -e ".[docs]"
+	touch $(DOCS_STAMP)
+
 lint: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 
 clean:
-	rm -rf $(VENV) results *.egg-info
+	rm -rf $(VENV) results site *.egg-info

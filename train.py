@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Train PPO or SAC on a Husky environment; see husky_gym/training/trainer.py and the README.
+"""Train PPO or SAC on a Husky environment; every flag: docs/training.md (or --help).
 
     python train.py --algo ppo --env HuskyNarrowPath-v1 --timesteps 100000
     python train.py --resume runs/ppo/HuskyNarrowPath-v1_1      # continue it as recorded

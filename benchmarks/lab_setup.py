@@ -36,7 +36,7 @@ def episodes(env_id: str, kwargs: dict, policy: str, n: int) -> tuple[float, flo
     pol.reset(0)
     alive = np.ones(n, dtype=bool)
     sq, steps, x = np.zeros(n), np.zeros(n), np.zeros(n)
-    while True:
+    for _ in range(env.unwrapped.max_episode_steps):  # every robot's first episode
         obs, _, terminated, truncated, info = env.step(pol.act(obs, info))
         ended = terminated | truncated
         last = info["final_info"] if ended.any() else info
@@ -45,8 +45,6 @@ def episodes(env_id: str, kwargs: dict, policy: str, n: int) -> tuple[float, flo
         steps += alive
         x = np.where(alive, np.where(ended, last["x_position"], info["x_position"]), x)
         alive &= ~terminated
-        if truncated.any():
-            break
     env.close()
     rms = np.degrees(np.sqrt(sq / np.maximum(steps, 1)))
     return float(alive.mean()), float(rms.mean()), float(x.mean())

@@ -33,7 +33,7 @@ HuskyNarrowPath-v1: &narrowpath
 # (2.4 mm per step) took the zero action's success on this env from 6/10 to 0/10, and a run
 # with the 3 cm scale and log_std -3.5 fell from 80 % to 20-30 % evaluation success by 240k
 # steps while the 1 cm one rose to 80-90 %. The same recipe on top of the roll PID
-# (base_thrust: pid, 1.2M steps) is the README's pid-residual comparison.
+# (base_thrust: pid, 1.2M steps) is the pid-residual comparison in docs/results/index.md.
 HuskyNarrowPathPush-v1: &push
   <<: *husky-ppo
   n_timesteps: !!float 6e5

@@ -21,60 +21,14 @@ _ONE = np.ones(1, dtype=bool)
 
 
 class HuskyEnv(gym.Env):
-    """Husky Carbon on flat ground or a narrow beam; see the README for the full tables.
+    """The Husky Carbon walking the open-loop Bezier gait, with thrust and foot corrections to
+    learn; on flat ground or a 0.1 m beam, with pushes and domain randomisation as kwargs.
 
-    ## Action space
-    ``Box(-1, 1, (k,))``, scaled inside. ``action_mode="wrench"`` (k = 3): the thruster wrench
-    (vertical force Fz, roll torque Mx, pitch torque My in the trunk frame), added to the base
-    wrench and scaled by ``wrench_scale``, then mapped to the four EDFs by bounded allocation
-    (each EDF in [0, 20] N). ``"residual"`` (k = 12): foot offsets in the hip frames (x, y, z
-    per leg, FR FL BR BL) scaled by ``residual_scale`` metres and added to the Bezier gait
-    targets before IK. ``"wrench+residual"`` (default, k = 15): both, wrench first. With
-    ``speed_action=True`` one more entry comes last: the gait's clock runs at
-    ``gait_rate x (1 + a)`` (-1 stops the gait, 0 keeps its speed, 1 doubles it), the channel a
-    reference governor (``mpc+erg``) or an agent uses to change the forward-speed reference.
-
-    A zero action is the open-loop gait with the base thrust: with ``base_thrust="none"`` every
-    EDF idles at ``bias_thrust`` (5 N by default), with ``"pid"`` the roll PID's thrust, with
-    ``"mpc"`` the thrust MPC's (``husky_gym.control.thrust_mpc``, defaults): the wrench action
-    is then a residual on top of a model-based controller.
-
-    ## Observation space
-    ``Box`` with finite bounds per group (readings beyond them are clipped), float64, groups
-    in ``observation_structure`` (units in ``observation_units``): gravity in the trunk frame,
-    roll and pitch, angular and linear velocity (trunk frame), 12 joint positions and
-    velocities, sin/cos of the gait phase, foot contact flags, produced thrust, the previous
-    action, and on the beam the lateral offset and heading relative to the path.
-
-    ## Rewards
-    reward = forward + alive + roll + cone + thrust + action_rate, each term in
-    ``info["reward_<term>"]``: ``forward_reward_weight`` x forward velocity (m/s),
-    ``healthy_reward`` per step, ``-roll_cost_weight`` x roll^2 (rad^2), ``-cone_cost_weight`` x
-    sum over feet of the friction-cone cost (utilisation above 0.8 of mu, and slip),
-    ``-thrust_cost_weight`` x sum (thrust / max)^2, ``-action_rate_cost_weight`` x
-    ||a - a_prev||^2. ``info["cost"]`` is the number of feet violating the cone this step.
-
-    ## Episode end
-    Terminated with ``info["failure"]`` (None before) in ``FAILURES``: the state diverged, the
-    trunk fell below ``min_trunk_clearance``, rose more than ``max_trunk_rise`` above its
-    standing height (the four EDFs can lift 80 N against the robot's 43 N: a walking env is not
-    a flying one), trunk or propulsion unit touched the scene, |roll| passed ``max_roll``, or a
-    foot dropped off the beam. Truncation at 10 s is the registered TimeLimit.
-
-    ## Version history
-    - HuskyWalk-v1, HuskyNarrowPath-v1, HuskyNarrowPathPush-v2: the observation's
-      ``previous_action`` is the action passed to the step that produced it (the ids as
-      released showed the action of the step before, ``previous_action_delay=1``; they stay
-      registered as they were). Every ``info`` has every key, ``failure`` included (None
-      while the episode runs); a ``physics_diverged`` step reports the last finite state.
-    - v1 (HuskyNarrowPathPush only): pushes of 8-12 N for 0.1 s, which the roll PID survives
-      part of the time (v0's 20-30 N for 0.1-0.2 s carry every controller measured off the
-      beam). All ids: a push lasts exactly ``push_duration`` (before, one 10 ms step more),
-      and the episode ends when the thrust lifts the trunk ``max_trunk_rise`` above its
-      standing height (``trunk_high``; before, a policy could fly along the path). Since:
-      ``info["roll_error_rate"]``; with ``base_thrust="mpc"`` the MPC uses the lean rate and
-      levels the trunk (agents trained on the earlier MPC base need retraining).
-    - v0: initial release.
+    The action (``Box(-1, 1)``) is the thruster wrench added to the base thrust
+    (``base_thrust``) and foot offsets added to the gait's targets, so a zero action walks the
+    open-loop gait. Keyword arguments are ``EnvConfig``'s. The docs' page of each registered id
+    has the action, observation, reward, termination, info and argument tables (generated from
+    ``EnvConfig``, the observation layout and ``envs.signals``) and the version history.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}

@@ -159,6 +159,7 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
     "x_velocity": ("()", "m/s", "trunk's forward (world x) velocity, from its position "
                    "change over the env step"),
     "roll": ("()", "rad", "trunk roll (positive: left side up)"),
+    "yaw": ("()", "rad", "trunk yaw (heading; 0 along the world x axis, the beam's axis)"),
     "roll_error": ("()", "rad", "inverted-pendulum roll: lean of the support feet -> CoM "
                    "line from vertical, what the roll PID and the MPC balance"),
     "roll_error_rate": ("()", "rad/s", "rate of ``roll_error`` (CoM velocity relative to "
@@ -173,6 +174,9 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
     "gait_rate": ("()", "-", "speed of the gait's clock this step (``gait_rate`` x (1 + a) "
                   "with ``speed_action``)"),
     "stance": ("(4,)", "bool", "feet the gait schedules in stance"),
+    "servo_power_w": ("()", "W", "electrical power the 12 servos draw (copper loss, "
+                      "mechanical power delivered, idle draw; ``dynamics.energy``)"),
+    "servo_current_a": ("()", "A", "the servos' current at their supply voltage"),
     "failure": ("str or None", "-", "why the episode terminated (a name of FAILURES); None "
                 "while it runs"),
 }

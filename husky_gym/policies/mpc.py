@@ -27,12 +27,14 @@ from husky_gym.policies.thrust import ThrustPolicy, husky_thrust_env
 class MPCPolicy(ThrustPolicy):
     """Linear MPC of the attitude on the thruster wrench (``ThrustMPC`` for the env).
 
+    ``params``, ``inputs``, ``pendulum``, ``model_lag``, ``discretization``,
+    ``relinearize``, ``level_gain_per_s`` and ``level_limit_rad`` are ``ThrustMPC``'s; the
+    bias, the EDF lag and the control period come from the env's ``bias_thrust``,
+    ``thrust_lag`` and ``dt``.
+
     Args:
         env: a Husky env (or vector env) with ``action_mode`` "wrench" or "wrench+residual"
             and ``base_thrust="none"`` (the MPC is the whole thrust controller).
-        params, inputs, pendulum, model_lag, discretization, relinearize, level_gain_per_s,
-            level_limit_rad: as ``ThrustMPC``; the bias, the EDF lag and the control period come
-            from the env's ``bias_thrust``, ``thrust_lag`` and ``dt``.
 
     Attributes:
         controller: the ``ThrustMPC`` (its ``diagnostics``, ``timing``, ``fallbacks``).

@@ -163,6 +163,13 @@ class RunEvalCallback(EvalCallback):
         self.evaluations_successes = list(history.successes)
         self.best_mean_reward = history.best_mean_reward
 
+    @property
+    def last_eval_return(self) -> float | None:
+        """The newest evaluation's mean return (resumed runs: kept history included)."""
+        if not self.evaluations_results:
+            return None
+        return float(np.mean(self.evaluations_results[-1]))
+
     def _on_training_start(self) -> None:
         # n_calls counts env.step calls of the whole run, so the evaluation steps do not move
         # when a run is resumed.

@@ -1,4 +1,4 @@
-"""The command line of evaluate.py."""
+"""The command line of evaluate.py: policies side by side on identical seeded episodes."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from husky_gym.training.evaluation import (
+    VIDEO_FORMATS,
     EnvSpec,
     env_kwargs_for,
     evaluate,
@@ -44,28 +45,47 @@ def _policy_name(text: str) -> str:
         raise argparse.ArgumentTypeError(str(err)) from err
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of evaluate.py (the docs' flag table is generated from it)."""
+    from husky_gym.policies import BASELINES
+
     p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
     p.add_argument("--policies", nargs="+", default=["open-loop", "pid"], type=_policy_name,
-                   help="baseline names (open-loop, pid, mpc, mpc+erg, pid+erg), shipped "
-                        "agents, run folders or model zips")
-    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v1"])
+                   help=f"baseline names ({', '.join(BASELINES)}; the +erg ones on envs with "
+                        "speed_action=True), shipped agents, run folders (their best model) or "
+                        "model zips; the observation statistics saved beside a model are "
+                        "applied")
+    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v1"],
+                   help="env ids; every policy runs on each")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="applied to every env")
+                   help="env kwargs (Python literals) applied to every env, e.g. "
+                        "'friction_range=(0.5, 0.5)'; an agent's training kwargs come first")
     p.add_argument("--episodes", type=_integer(1), default=20, help="episodes per policy and "
                    "env (>= 1)")
     p.add_argument("--seed", type=_integer(0), default=0,
-                   help="first seed (>= 0); episodes use seed.. seed+N-1")
+                   help="first seed (>= 0); episodes use seed .. seed+N-1, the same for "
+                        "every policy")
     p.add_argument("--workers", type=_integer(1), default=1, help="worker processes (>= 1)")
     p.add_argument("--one-at-a-time", action="store_true",
                    help="run every episode in its own env; by default the baselines that act "
                         "on batches and trained agents run their episodes as one vector env "
                         "(the same episodes and metrics, except control_time_us)")
-    p.add_argument("--out", type=Path, default=Path("results/eval"))
-    p.add_argument("--video", action="store_true", help="mp4 (or gif) of one episode per policy")
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--no-progress-bar", action="store_true")
-    return p.parse_args(argv)
+    p.add_argument("--out", type=Path, default=Path("results/eval"),
+                   help="output folder: results.md, results.csv, results.json, "
+                        "comparison.png, traces.png, videos")
+    p.add_argument("--video", action="store_true",
+                   help="a video of the first seed's episode per policy")
+    p.add_argument("--video-format", choices=VIDEO_FORMATS, default="mp4",
+                   help="mp4 (default; H.264 through imageio-ffmpeg) or gif")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip comparison.png, traces.png and the videos")
+    p.add_argument("--no-progress-bar", action="store_true",
+                   help="no progress bar: one line per finished task instead")
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    return build_parser().parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -88,8 +108,10 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as err:
         sys.exit(f"evaluate.py: error: {err}")
     seeds = list(range(args.seed, args.seed + args.episodes))
+    log = None if not args.no_progress_bar else _log
     episodes = evaluate(args.policies, specs, seeds, args.workers,
-                        progress=not args.no_progress_bar, batched=not args.one_at_a_time)
+                        progress=not args.no_progress_bar, batched=not args.one_at_a_time,
+                        log=log)
     paths = write_report(episodes, args.out)
     rows = summarise(episodes)
     print(markdown_table(rows))
@@ -98,9 +120,14 @@ def main(argv: list[str] | None = None) -> None:
         for spec in specs:
             out = args.out if len(specs) == 1 else args.out / spec.env_id
             out.mkdir(parents=True, exist_ok=True)
-            shown = record_showcase(args.policies, spec, seeds[0], out, args.video)
-            paths[f"traces {spec.label}"] = shown["traces"]
+            shown = record_showcase(args.policies, spec, seeds[0], out, args.video,
+                                    video_format=args.video_format, log=log)
+            paths[f"traces {spec.env_id}"] = shown["traces"]
             for v in shown["videos"]:
                 paths[f"video {spec.env_id} {v.stem}"] = v
     for what, path in paths.items():
         print(f"wrote {what}: {path}")
+
+
+def _log(line: str) -> None:
+    print(line, flush=True)

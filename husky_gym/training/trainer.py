@@ -1,50 +1,13 @@
 """Training PPO or SAC on a Husky env: arguments, run folders, checkpoints and resuming.
 
-A run folder (``runs/<algo>/<env>_<n>/``) holds::
-
-    model.zip, vecnormalize.pkl            the final model and its observation statistics
-    best_model.zip, best_vecnormalize.pkl  the best model by periodic evaluation, and its stats
-    checkpoints/rl_model_<steps>_steps.zip (+ rl_model_vecnormalize_<steps>_steps.pkl)
-    evaluations.npz                        every evaluation of the run
-    config.yml, args.yml, command.txt      hyperparameters, arguments, the command lines
-    tb/                                    TensorBoard logs (losses, env/* signals)
-
-Every file is written atomically (a temporary file in the same folder, then ``os.replace``),
-so a run killed at any moment leaves each file either old or new. Checkpoints are saved at the
-first rollout boundary at or after every ``--checkpoint-freq`` steps, and at the end; the final
-state is saved as a checkpoint too, then as model.zip. Evaluations happen at multiples of
-``--eval-freq`` steps of the run. An error during training saves nothing new: the run resumes
-from its newest checkpoint, as after a kill.
-
-Ctrl-C stops at the end of the current rollout, saves the state there (a checkpoint and
-model.zip), prints the command that continues the run and exits with status 130; a second
-Ctrl-C stops at once without saving.
-
-Resuming (``train.py --resume RUN``, or ``--resume RUN/checkpoints/<zip>``) restores the run as
-it was recorded: env id, algorithm, seed, hyperparameters, env kwargs and n_envs from its
-config.yml (the resolved hyperparameters, so a custom ``--hyperparams`` file need not be given
-again), evaluation and checkpoint settings from its args.yml, and the total step count from
-config.yml's ``n_timesteps``. It continues from the run's newest state, whichever file holds it
-(the checkpoint with the most steps, or model.zip if that is newer), with the VecNormalize
-statistics saved with that model. The evaluation history is kept up to that step (later
-entries belong to steps that are trained again) and the best model stays the best of the whole
-run. A folder with a config but no saved model yet starts again from step 0 with its config.
-
-Flags given with ``--resume`` must agree with the run: ``--env``, ``--algo``, ``--seed``,
-``--n-envs``, ``--env-kwargs`` (each key), ``--hyperparams`` (the file's entry is compared with
-the run's hyperparameters), ``--eval-freq``, ``--eval-episodes``, ``--checkpoint-freq`` and
-``--run-dir``; one that contradicts the run is an error naming the flag, the run's value and the
-given one. ``--vec-env``, ``--device``, ``--threads``, ``--no-progress-bar`` and ``--verbose``
-do not change the run and may differ. ``--timesteps`` may extend the run to a larger total: the
-new total replaces ``n_timesteps`` in config.yml (the only change config.yml ever sees after the
-run starts; it is printed) and the command line is logged in command.txt. A total below the
-run's recorded one, or below the steps already trained, is an error. A resumed session seeds
-its envs and random generators from the run's seed and the step it resumes from. args.yml is
-written once, when the run starts.
-
-Nothing is written to a run folder before the whole set-up has been checked: hyperparameter
-keys, env kwargs, and on resume the model zip (readable, of the run's algorithm, observation and
-action spaces of the env) and its statistics.
+A run folder (``runs/<algo>/<env>_<n>/``) holds the final and best models with their
+VecNormalize statistics, checkpoints at rollout boundaries, the evaluation history, the
+configuration it was started with and TensorBoard logs. Every file is written atomically, so a
+run killed at any moment resumes from its newest checkpoint. Ctrl-C saves at the end of the
+current rollout and exits with status 130. ``--resume RUN`` continues a run exactly as it was
+recorded; flags that would change its results must agree with it. Nothing is written before
+the whole set-up (hyperparameters, env kwargs, the model to resume) has been checked. The
+docs' Training page has the file table, the resume rules and every flag.
 """
 
 from __future__ import annotations
@@ -80,6 +43,7 @@ _COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq
            "sim_threads")
 VEC_ENVS = ("native", "dummy", "subproc")
 _MAX_EVAL_ROBOTS = 16
+PROGRESS_INTERVAL_S = 20.0  # seconds between progress lines when the progress bar is off
 _EVAL_SEED_OFFSET = 10_000
 
 
@@ -170,7 +134,8 @@ total (written to config.yml's n_timesteps and logged in command.txt). Ctrl-C sa
 of the current rollout and exits with status 130 (twice: stop at once, unsaved)."""
 
 
-def parse_args(argv: list[str] | None = None) -> TrainArgs:
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of train.py (the docs' flag table is generated from it)."""
     d = DEFAULTS
     p = argparse.ArgumentParser(prog="train.py", description="Train PPO or SAC on a Husky env.",
                                 epilog=_RESUME_HELP,
@@ -201,7 +166,8 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
                    help=f"folder of the run folders (default {d['run_dir']})")
     p.add_argument("--resume", default=None, metavar="RUN_OR_CHECKPOINT",
                    help="continue a run folder (from its newest state) or a model zip of it")
-    p.add_argument("--device", default="auto")
+    p.add_argument("--device", default="auto",
+                   help="torch device: auto (default), cpu, cuda, ...")
     p.add_argument("--threads", type=_count, default=1, help="torch CPU threads (default 1)")
     p.add_argument("--eval-freq", type=_count, default=None,
                    help=f"env steps between evaluations (default {d['eval_freq']})")
@@ -209,8 +175,17 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
                    help=f"episodes per evaluation (default {d['eval_episodes']})")
     p.add_argument("--checkpoint-freq", type=_count, default=None,
                    help=f"env steps between checkpoints (default {d['checkpoint_freq']})")
-    p.add_argument("--no-progress-bar", action="store_true")
-    p.add_argument("--verbose", type=int, default=1)
+    p.add_argument("--no-progress-bar", action="store_true",
+                   help="no progress bar: a line with steps, steps/s, the last evaluation "
+                        f"return and the ETA every {PROGRESS_INTERVAL_S:.0f} s instead")
+    p.add_argument("--verbose", type=int, default=1,
+                   help="0: quiet, 1 (default): evaluations and new best models, 2: also "
+                        "checkpoints")
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> TrainArgs:
+    p = build_parser()
     a = p.parse_args(argv)
     try:
         env_kwargs = parse_env_kwargs(a.env_kwargs)
@@ -753,6 +728,7 @@ def _learn(plan: _Plan, run: Path, model: Any, env: Any, eval_env: Any,
         StopTraining,
         save_checkpoint,
     )
+    from husky_gym.training.progress import ProgressLogCallback
 
     args = plan.args
     start = model.num_timesteps
@@ -782,6 +758,11 @@ def _learn(plan: _Plan, run: Path, model: Any, env: Any, eval_env: Any,
     progress = ProgressBarCallback() if args.progress_bar else None
     if progress is not None:
         callbacks.append(progress)
+    else:
+        evaluator = callbacks[1]
+        callbacks.append(ProgressLogCallback(
+            plan.total, PROGRESS_INTERVAL_S,
+            eval_return=lambda: evaluator.last_eval_return))
     model.tensorboard_log = str(run / "tb")
     try:
         model.learn(remaining, callback=CallbackList(callbacks),

@@ -11,7 +11,14 @@ import pytest
 import husky_gym  # noqa: F401
 from husky_gym import policies
 from husky_gym.training import evaluation
-from husky_gym.training.evaluation import EnvSpec, batchable, evaluate, run_batch, run_episode
+from husky_gym.training.evaluation import (
+    EnvSpec,
+    batchable,
+    evaluate,
+    run_batch,
+    run_episode,
+    runner,
+)
 
 ENV = "HuskyNarrowPathPush-v2"
 TIMED = "control_time_us"  # a wall-clock measurement: the one field that may differ
@@ -41,7 +48,7 @@ def _assert_same(one: list, batched: list) -> None:
 ])
 def test_batched_episodes_equal_one_at_a_time(name: str, steps: int, seeds: list[int],
                                               monkeypatch) -> None:
-    monkeypatch.setattr(evaluation, "BATCH_SIZE", 3)  # 4 seeds: two vector envs of 2
+    monkeypatch.setattr(runner, "BATCH_SIZE", 3)  # 4 seeds: two vector envs of 2
     spec = EnvSpec(ENV, {"max_episode_steps": steps})
     assert batchable(name)
     one = evaluate([name], [spec], seeds, progress=False, batched=False)

@@ -1,28 +1,23 @@
-"""Evaluation: policies side by side on identical seeded episodes, with tables, plots and video.
+"""Running episodes: every policy on the same seeded episodes of each env spec.
 
-Every policy (baseline name, run folder or model zip) runs the same seeds on each env spec:
-as vector envs of many robots where the policy acts on batches (``run_batch``, the same episodes
-to the bit as ``run_episode`` one at a time), else one at a time; either way tasks can be spread
-over worker processes. Metrics per episode come only from the observation
-and ``info``, as a policy sees them.
+A policy that acts on batches runs its seeds as vector envs (``run_batch``: the same episodes,
+metric for metric, as ``run_episode`` one at a time); the others run one at a time. Either way
+tasks can be spread over worker processes. Metrics come only from the observation and
+``info``, as a policy sees them.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import multiprocessing as mp
 import time
-from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-_FRAME_EVERY = 4  # video at a quarter of the control rate: 25 frames/s
 METRICS = ("success", "distance_m", "mean_speed_mps", "rms_roll_deg", "max_roll_deg",
            "cone_violation_rate", "mean_slip_mps", "thrust_impulse_ns", "thrust_energy_j",
            "cost_of_transport", "control_time_us")
@@ -287,12 +282,15 @@ def _worker(task: tuple[str, EnvSpec, list[int], bool]) -> list[Episode]:
 
 
 def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
-             workers: int = 1, progress: bool = True, batched: bool = True) -> list[Episode]:
-    """Every policy on every spec over the same seeds. With ``batched``, a policy that acts on
-    batches (``batchable``) runs its seeds as vector envs of at most ``BATCH_SIZE`` robots
-    (``run_batch``: the same episodes, metric for metric, as one at a time), split over
-    ``workers`` processes when more than one; the others run one episode at a time, their seeds
-    spread over ``workers`` processes."""
+             workers: int = 1, progress: bool = True, batched: bool = True,
+             log: Callable[[str], None] | None = None) -> list[Episode]:
+    """Every policy on every spec over the same seeds, in (spec, policy, seed) order.
+
+    With ``batched``, a policy that acts on batches (``batchable``) runs its seeds as vector
+    envs of at most ``BATCH_SIZE`` robots (``run_batch``); the others run one episode at a
+    time. Tasks are spread over ``workers`` processes. ``progress`` shows a bar; without it,
+    ``log`` (e.g. ``print``) gets one line per finished task with the time left.
+    """
     seeds = [int(s) for s in seeds]
     tasks = []
     for spec in specs:
@@ -303,203 +301,58 @@ def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
             tasks += [(name, spec, [int(x) for x in part], batch)
                       for part in np.array_split(np.asarray(seeds), chunks) if len(part)]
     bar = _progress(len(tasks), progress)
-    results: list[Episode] = []
+    done = _TaskLog(len(tasks), None if progress else log)
+    results: list[list[Episode]] = [[] for _ in tasks]
     if workers <= 1:
-        for task in tasks:
-            results.extend(_worker(task))
+        for i, task in enumerate(tasks):
+            results[i] = _worker(task)
             bar.update(1)
+            done.finished(task)
     else:
         context = mp.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            for episodes in pool.map(_worker, tasks):
-                results.extend(episodes)
+            futures = {pool.submit(_worker, task): i for i, task in enumerate(tasks)}
+            for future in as_completed(futures):
+                i = futures[future]
+                results[i] = future.result()
                 bar.update(1)
+                done.finished(tasks[i])
     bar.close()
-    return results
+    return [episode for part in results for episode in part]
+
+
+class _TaskLog:
+    """One line per finished evaluation task: count, episodes, elapsed time and ETA."""
+
+    def __init__(self, total: int, log: Callable[[str], None] | None) -> None:
+        self.total, self.log, self.count = total, log, 0
+        self.start = time.monotonic()
+
+    def finished(self, task: tuple[str, EnvSpec, list[int], bool]) -> None:
+        self.count += 1
+        if self.log is None:
+            return
+        name, spec, seeds, _ = task
+        elapsed = time.monotonic() - self.start
+        eta = elapsed / self.count * (self.total - self.count)
+        self.log(f"evaluate: {self.count}/{self.total} tasks done ({name} on {spec.env_id}, "
+                 f"{len(seeds)} episodes), {format_seconds(elapsed)} elapsed, "
+                 f"ETA {format_seconds(eta)}")
+
+
+def format_seconds(seconds: float) -> str:
+    """``75.2`` as ``1 min 15 s``; under a minute ``42 s``."""
+    seconds = max(0, int(round(seconds)))
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
 
 
 def _progress(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, desc="episodes", unit="task", disable=not enabled)
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if n == 0:
-        return 0.0, 1.0
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def summarise(episodes: Iterable[Episode]) -> list[dict[str, Any]]:
-    """One row per (env, policy): means of each metric and the success interval."""
-    groups: dict[tuple[str, str], list[Episode]] = {}
-    for e in episodes:
-        groups.setdefault((e.env, e.policy), []).append(e)
-    rows = []
-    for (env, policy), eps in groups.items():
-        n, wins = len(eps), sum(e.success for e in eps)
-        low, high = wilson_interval(wins, n)
-        row: dict[str, Any] = {"env": env, "policy": policy, "episodes": n,
-                               "success_rate": wins / n, "success_low": low,
-                               "success_high": high}
-        for metric in METRICS[1:]:
-            values = np.array([getattr(e, metric) for e in eps], dtype=float)
-            finite = values[np.isfinite(values)]
-            row[metric] = float(finite.mean()) if finite.size else math.inf
-        failures: dict[str, int] = {}
-        for e in eps:
-            if e.failure:
-                failures[e.failure] = failures.get(e.failure, 0) + 1
-        row["failures"] = failures
-        rows.append(row)
-    return rows
-
-
-_COLUMNS = (("policy", "policy", "{}"), ("success_rate", "success", "{:.0%}"),
-            ("distance_m", "distance m", "{:.2f}"), ("mean_speed_mps", "speed m/s", "{:.3f}"),
-            ("rms_roll_deg", "RMS roll deg", "{:.2f}"), ("max_roll_deg", "max roll deg",
-                                                          "{:.2f}"),
-            ("cone_violation_rate", "cone viol.", "{:.3f}"), ("mean_slip_mps", "slip m/s",
-                                                               "{:.4f}"),
-            ("thrust_impulse_ns", "impulse N s", "{:.1f}"), ("thrust_energy_j", "EDF energy J",
-                                                              "{:.0f}"),
-            ("cost_of_transport", "CoT", "{:.1f}"), ("control_time_us", "control us",
-                                                     "{:.0f}"))
-
-
-def markdown_table(rows: list[dict[str, Any]]) -> str:
-    out = []
-    for env in dict.fromkeys(r["env"] for r in rows):
-        out.append(f"### {env}\n")
-        out.append("| " + " | ".join(h for _, h, _ in _COLUMNS) + " | 95 % CI | failures |")
-        out.append("|" + "---|" * (len(_COLUMNS) + 2))
-        for r in (r for r in rows if r["env"] == env):
-            cells = [fmt.format(r[key]) for key, _, fmt in _COLUMNS]
-            ci = f"{r['success_low']:.0%}-{r['success_high']:.0%}"
-            out.append("| " + " | ".join(cells) + f" | {ci} | {r['failures'] or '-'} |")
-        out.append("")
-    return "\n".join(out)
-
-
-def write_report(episodes: list[Episode], out_dir: Path) -> dict[str, Path]:
-    """results.md, results.csv (one row per episode), results.json (summary and episodes)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = summarise(episodes)
-    paths = {"markdown": out_dir / "results.md", "csv": out_dir / "results.csv",
-             "json": out_dir / "results.json"}
-    paths["markdown"].write_text(markdown_table(rows))
-    with open(paths["csv"], "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(asdict(episodes[0])))
-        writer.writeheader()
-        for e in episodes:
-            writer.writerow(asdict(e))
-    paths["json"].write_text(json.dumps({"summary": rows,
-                                         "episodes": [asdict(e) for e in episodes]},
-                                        indent=1, default=_json_default))
-    return paths
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and math.isinf(value):
-        return "inf"
-    return str(value)
-
-
-def plot_comparison(rows: list[dict[str, Any]], out_dir: Path) -> Path:
-    """Bars of the main metrics per policy, one figure per env."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    metrics = ("success_rate", "distance_m", "rms_roll_deg", "cone_violation_rate",
-               "thrust_energy_j")
-    envs = list(dict.fromkeys(r["env"] for r in rows))
-    fig, axes = plt.subplots(len(envs), len(metrics), figsize=(3.2 * len(metrics),
-                                                              2.8 * len(envs)), squeeze=False)
-    for i, env in enumerate(envs):
-        sub = [r for r in rows if r["env"] == env]
-        names = [Path(r["policy"]).name or r["policy"] for r in sub]
-        for j, metric in enumerate(metrics):
-            ax = axes[i, j]
-            ax.bar(names, [r[metric] for r in sub], color="tab:blue")
-            ax.set_title(metric.replace("_", " "), fontsize=9)
-            ax.tick_params(axis="x", labelrotation=30, labelsize=7)
-        axes[i, 0].set_ylabel(env, fontsize=8)
-    fig.tight_layout()
-    path = out_dir / "comparison.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def plot_traces(traces: dict[str, Trace], out_dir: Path, title: str) -> Path:
-    """Roll, lateral position, thrust and foot forces against time, one line per policy."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(8, 8))
-    for name, tr in traces.items():
-        label = Path(name).name or name
-        axes[0].plot(tr.t, tr.roll_deg, label=label, linewidth=1)
-        axes[1].plot(tr.t, tr.y_m, linewidth=1)
-        axes[2].plot(tr.t, np.sum(tr.thrust_n, axis=1), linewidth=1)
-        axes[3].plot(tr.t, np.sum(tr.normal_n, axis=1), linewidth=1)
-    for ax, label in zip(axes, ("roll (deg)", "lateral y (m)", "total thrust (N)",
-                                "total foot normal force (N)")):
-        ax.set_ylabel(label, fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = out_dir / "traces.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: Path,
-                    video: bool, width: int = 480, height: int = 352) -> dict[str, Any]:
-    """One episode per policy with its time series (and frames when ``video``)."""
-    import gymnasium as gym
-
-    import husky_gym  # noqa: F401
-    from husky_gym import policies
-
-    traces: dict[str, Trace] = {}
-    videos: list[Path] = []
-    for name in policy_names:
-        kwargs = env_kwargs_for(name, spec)
-        if video:
-            kwargs.update(render_mode="rgb_array", width=width, height=height)
-        env = gym.make(spec.env_id, **kwargs)
-        frames: list | None = [] if video else None
-        _, trace = run_episode(env, policies.make(name, env), seed, trace=True, frames=frames,
-                               frame_every=_FRAME_EVERY)
-        traces[name] = trace
-        if frames:
-            fps = env.unwrapped.metadata["render_fps"] // _FRAME_EVERY
-            videos.append(_write_video(frames, out_dir, name, fps=fps))
-        env.close()
-    plot = plot_traces(traces, out_dir, f"{spec.label}, seed {seed}")
-    return {"traces": plot, "videos": videos}
-
-
-def _write_video(frames: list, out_dir: Path, name: str, fps: int) -> Path:
-    import imageio.v3 as iio
-
-    stem = (Path(name).name or name).replace("/", "_")
-    try:
-        path = out_dir / f"{stem}.mp4"
-        iio.imwrite(path, np.stack(frames), fps=fps, codec="libx264")
-    except Exception:  # no ffmpeg plugin: a GIF needs only pillow
-        path = out_dir / f"{stem}.gif"
-        iio.imwrite(path, np.stack(frames), duration=1000 / fps, loop=0)
-    return path
