@@ -21,6 +21,8 @@ _COLUMNS = (("policy", "policy", "{}"), ("success_rate", "success", "{:.0%}"),
             ("thrust_impulse_ns", "impulse N s", "{:.1f}"),
             ("thrust_energy_j", "EDF energy J", "{:.0f}"),
             ("cost_of_transport", "CoT", "{:.1f}"),
+            ("servo_power_w", "servo W", "{:.1f}"),
+            ("servo_current_a", "servo A", "{:.2f}"),
             ("control_time_us", "control us", "{:.0f}"))
 
 

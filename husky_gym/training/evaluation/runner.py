@@ -20,7 +20,7 @@ import numpy as np
 
 METRICS = ("success", "distance_m", "mean_speed_mps", "rms_roll_deg", "max_roll_deg",
            "cone_violation_rate", "mean_slip_mps", "thrust_impulse_ns", "thrust_energy_j",
-           "cost_of_transport", "control_time_us")
+           "cost_of_transport", "servo_power_w", "servo_current_a", "control_time_us")
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,8 @@ class Episode:
     thrust_impulse_ns: float
     thrust_energy_j: float
     cost_of_transport: float
+    servo_power_w: float  # mean over the episode (``info["servo_power_w"]``)
+    servo_current_a: float  # mean at the servos' supply voltage
     control_time_us: float
 
 
@@ -78,6 +80,7 @@ class _EpisodeMeter:
         self.impulse = self.energy = 0.0
         self.contact_feet = self.violations = 0
         self.slip_sum = 0.0
+        self.servo_power_sum = self.servo_current_sum = 0.0
         self.steps = 0
         self.record = Trace() if trace else None
 
@@ -95,6 +98,8 @@ class _EpisodeMeter:
         self.contact_feet += int(in_contact.sum())
         self.violations += int(info["cost"])
         self.slip_sum += float(info["foot_slip"][in_contact].sum())
+        self.servo_power_sum += float(info["servo_power_w"])
+        self.servo_current_sum += float(info["servo_current_a"])
         if self.record is not None:
             record = self.record
             record.t.append(self.steps * dt)
@@ -123,6 +128,8 @@ class _EpisodeMeter:
             mean_slip_mps=self.slip_sum / contact,
             thrust_impulse_ns=self.impulse, thrust_energy_j=self.energy,
             cost_of_transport=cost_of_transport(self.energy, total_mass_kg, distance),
+            servo_power_w=self.servo_power_sum / self.steps,
+            servo_current_a=self.servo_current_sum / self.steps,
             control_time_us=float(np.median(self.act_s) * 1e6),
         )
 
