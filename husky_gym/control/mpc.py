@@ -5,46 +5,19 @@ one ``LinearMPC``; each robot has its own initial state and references::
 
     x_{k+1} = A_k x_k + B_k u_k + c_k,   k = 0 .. H-1,   x_0 = measured state
 
-Typically A_k = I + dt A, B_k = dt B, c_k = dt c from the continuous attitude linearisation
-(``husky_gym.control.linearize``), with the MPC state (roll, pitch, w_x, w_y) [rad, rad/s] and
-the inputs (Fz [N], Mx [N m], My [N m]), the thruster wrench about the CoM in the trunk frame.
-Nothing here is specific to that choice: any (nx, nu) works.
-
-Cost (no factor 1/2)::
+Cost (no factor 1/2), subject to box bounds u_min <= u_k <= u_max::
 
     J = sum_{k<H} (x_k - r_k)' Q (x_k - r_k) + (u_k - s_k)' R (u_k - s_k)
         + (x_H - r_H)' Q_H (x_H - r_H)
 
-with state reference r and input reference s (e.g. the bias thrust), subject to box bounds
-u_min <= u_k <= u_max.
-
-Solvers (``MPCParams.solver``)
-------------------------------
-``"daqp"`` (default): the condensed QP. The states are eliminated (x = S_x x_0 + S_u U + s_c),
-leaving the H nu inputs U with their box bounds and one dense Hessian, which depends only on the
-model and the weights: it is factorised once per model and shared by every robot. Only the
-gradient changes from robot to robot and step to step, and it is affine in (x_0, r, s): one
-small matrix-vector product per robot. DAQP (a dual active-set method) solves each robot's QP
-to machine precision; the warm start is the robot's own previous active set shifted by one
-step. A solve depends only on its data and that warm start (the workspace is refreshed from
-both before every solve), so robot k of a batch equals a batch of one fed robot k's inputs, and
-a reset or unpickled controller repeats its trajectory exactly. The condensed Hessian must be
-positive definite (every input direction costs something, e.g. R > 0); a singular one is
-refused at construction (OSQP takes it).
-
-``"osqp"``: the sparse formulation solved by OSQP (ADMM), one workspace per robot: variables
-(x_0 .. x_H, u_0 .. u_{H-1}), dynamics as equality rows. Its sparsity pattern depends only on
-(H, nx, nu, the patterns of Q and R): every entry of every A_k and B_k block is stored, zero or
-not, so new matrices are an OSQP value update of the constraint matrix, never a new setup. Each
-solve is warm-started with the robot's previous solution shifted by one step; the step size
-starts every solve from the same value (``_RHO``), so a solve depends only on its data and warm
-start here too. OSQP stops once its residuals meet ``eps_abs`` and ``eps_rel``: at the thrust
-MPC's 1e-3 its first inputs lie about 1e-3 N from the exact ones typically and up to about
-1 N on saturated plans (``benchmarks/mpc_batch.py``).
-
-A solve that does not end "solved" (iteration or time limit, infeasible, non-finite) returns the
-fallback input given at construction for that robot and says so in the diagnostics; that
-robot's next solve starts cold. ``benchmarks/mpc_batch.py`` times both solvers against N.
+Solvers (``MPCParams.solver``): ``"daqp"`` (default) solves the condensed QP, whose Hessian
+depends only on the model and the weights (factorised once, shared by the batch), exactly, each
+robot warm-started from its own previous active set; ``"osqp"`` solves the sparse QP, one
+workspace per robot, to ``eps_abs``/``eps_rel``. Either way a solve depends only on its data
+and its warm start, so robot k of a batch equals a batch of one fed robot k's inputs. A solve
+that does not end "solved" returns the robot's fallback input and says so in the diagnostics.
+How each formulation is built is in the docs' Controllers page; ``benchmarks/mpc_batch.py``
+times both solvers against N.
 """
 
 from __future__ import annotations

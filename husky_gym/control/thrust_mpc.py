@@ -5,112 +5,25 @@ One control update, for N robots at once: the MPC states from the measured attit
 thrust the EDFs produce), optionally a fresh linearisation about each, the QPs of
 ``husky_gym.control.mpc.LinearMPC`` (warm-started per robot, set up once), and the four EDF
 forces of each robot's first planned input. It is a ``ThrustController``
-(``husky_gym.control.protocol``): ``controller(measured)`` reads a ``BalanceInput`` and returns
-(N, 4) commands. The environments use it as ``base_thrust="mpc"``;
-``husky_gym.policies.mpc.MPCPolicy`` wraps it as a policy over the env's wrench action. Nothing
-here touches MuJoCo.
+(``husky_gym.control.protocol``); the environments use it as ``base_thrust="mpc"`` and
+``husky_gym.policies.mpc.MPCPolicy`` wraps it as a policy. Nothing here touches MuJoCo.
 
-Batch and solver: with the fixed model every robot's QP has the same matrices; only the
-initial state and the phi reference (levelling) differ. ``LinearMPC`` condenses it once (one
-factorised Hessian for the batch) and DAQP solves each robot's QP exactly from its own warm
-start, so robot k of a batch gets, to the bit, what a single controller fed its measurements
-gets. ``MPCParams(solver="osqp")`` keeps the earlier scheme (the sparse QP, one OSQP
-workspace per robot, eps 1e-3), whose answers lie within OSQP's tolerance of DAQP's (median
-1e-3 N, up to about 1 N on saturated plans). ``benchmarks/mpc_batch.py`` times both against
-N; with ``relinearize=True`` each robot keeps its own model and QP.
+State: ``z = (phi, pitch, phi_dot, w_y [, produced thrust])``, where phi is the
+inverted-pendulum roll error (the lean of the support feet -> CoM line, ``info["roll_error"]``)
+and phi_dot its rate (``info["roll_error_rate"]``): on the compliant legs a push moves the CoM
+over the feet while the trunk barely rotates, so the gyro would hide a fall. Model: the HROM
+linearised in free flight, with the roll row replaced by the inverted pendulum about the
+support line (``pendulum=True``); optionally relinearised every update (the thesis' scheme).
+Inputs: the four EDF forces in their [0, 20] N box (``inputs="edf"``, which couples roll
+authority to the vertical force exactly) or the wrench in a box (``inputs="wrench"``). A slow
+outer loop moves the phi reference so the trunk is level on average.
 
-State (the first four are ``linearize``'s attitude error-state)::
-
-    z = (phi [rad], pitch [rad], phi_dot [rad/s], w_y [rad/s] [, produced thrust])
-
-phi is the inverted-pendulum roll error (lean of the support-feet -> CoM line, the balance
-quantity on a beam; the env's ``info["roll_error"]``) in place of the trunk roll, and phi_dot
-its rate (``info["roll_error_rate"]``: the CoM's velocity relative to the support feet) in
-place of the trunk's roll rate w_x; pitch and w_y are the trunk's. On the robot's compliant
-legs the two rates differ: a push moves the CoM sideways over the feet while the trunk
-rotates far less (right after a 10 N push the lean rate is about 0.3 rad/s while the gyro
-reads near 0), and a controller fed the gyro sees a steady lean that is in fact falling. On
-HuskyNarrowPathPush-v1 (seeds 0-19, default weights) the lean rate lowered the mean episode
-RMS roll from 0.64 to 0.53 deg at the same 95 % success (the roll PID fed the lean rate did
-worse than with its gyro: 40 % success, 0.90 deg against 55 %, 0.75 deg).
-
-With ``model_lag=True`` the state also holds the thrust the EDFs produce now, because the EDFs
-follow their command with a first-order lag (``thrust_lag``, 60 ms: six control steps), which
-the controller must plan through.
-
-Model
------
-The HROM linearised in free flight (``HROMOptions(ground=False)``) at the level attitude and the
-bias thrust: with the ground on, the regularised friction makes the model far too stiff for a
-ms-step discretisation, and on the beam the legs carry the robot anyway. Free flight alone,
-however, misses the one effect that makes the beam hard: the robot stands on a line of feet
-and gravity topples it. With ``pendulum=True`` the roll row is replaced by the inverted
-pendulum rotating about the support line (the x-parallel line through the feet's soles, at
-height h below the CoM)::
-
-    I_s phi_ddot = m g h sin(phi) + Mx ~= m g h phi + Mx,     I_s = I_xx + m h^2
-
-Derivation: Euler's equation about the fixed pivot line. The ground's reaction acts on the line
-and has no moment about it; gravity m g at the CoM, at lever h sin(phi) from the line, gives
-m g h sin(phi); the thrusters act along the trunk z axis, so moving the reference point from
-the CoM down the trunk z axis to the line leaves their roll moment Mx unchanged (the lever
-change is parallel to the force). I_s is the roll inertia about the line by the parallel-axis
-theorem from the HROM's composite inertia about the CoM and its mass; h = CoM height above the
-soles at the nominal stance (stance depth + sole depth + CoM z in the trunk frame). For the
-default robot m = 4.43 kg, h = 0.487 m, I_s = 1.22 kg m^2: an unstable pole at
-sqrt(m g h / I_s) = 4.2 rad/s (time constant 0.24 s). Pitch keeps the free-flight row (the legs
-span 0.39 m in x; pitch is not the balance problem). Exact zero-order-hold discretisation
-(``discretize_zoh``); the model's affine term is set so the bias thrust is the equilibrium (the
-legs hold the bias's small pitch moment about the CoM).
-
-By default the model is linearised once, at construction: the free-flight model at the level
-attitude barely changes with the state. ``relinearize=True`` is the thesis' scheme: every
-update linearises the HROM about the measured attitude and the thrust produced now (one batched
-central-difference call), the pendulum row about the measured phi (m g h cos(phi) / I_s, with
-the affine term m g h (sin(phi) - phi cos(phi)) / I_s), and discretises it (``"euler"`` is the
-thesis' explicit Euler; ``"zoh"`` the exact hold); the Riccati terminal weight stays the one
-of the construction-time model. ``benchmarks/mpc_timing.py`` times both schemes.
-
-Inputs and bounds
------------------
-``inputs="edf"`` (default): the QP's variables are the four EDF forces f, which the CoM wrench
-w = B f (Fz, Mx, My about the CoM) is linear in; their box [0, 20] N maps exactly onto the
-allocation's reachable wrench set (``allocation`` module doc), which box bounds on w cannot
-express (|Mx| <= 0.15 min(Fz, 80 - Fz) couples roll authority to the vertical force). The cost
-is written on the wrench: (w - w_bias)' R (w - w_bias) plus a tiny weight on the twist pattern
-that does not enter w. So the MPC may raise Fz above the bias when it needs more than the
-+-3 N m of roll torque the bias level allows, paying R_Fz (Fz - 20 N)^2 for it.
-
-``inputs="wrench"``: the QP's variables are w itself with box bounds: Fz held at the bias and
-(Mx, My) in the params' u_min/u_max intersected with a box inscribed in the reachable set at
-that Fz (80 % of the reachable diamond to roll, every corner checked by the allocation):
-+-2.4 N m of roll torque at the default 20 N, so every plan is producible, but Fz never buys
-roll authority.
-
-The first planned input comes out as four EDF forces; in wrench mode the CoM wrench is
-allocated (exactly: the box lies inside the reachable set).
-
-Trunk levelling
----------------
-phi = 0 puts the CoM over the support feet, but the trunk then sits at a small roll that
-depends on where the gait puts the feet (about +0.14 deg on average under the v1 pushes). A
-slow outer loop moves the phi reference to level the trunk on average::
-
-    phi_ref = clip(-k_level * integral(trunk roll dt), -limit, +limit)
-
-(k_level = 0.05 1/s, limit 0.01 rad: holding that lean costs at most m g h 0.01 = 0.21 N m of
-roll torque; the integral is clamped at limit / k_level). Measured on HuskyNarrowPathPush-v1
-with the OSQP solver, mean episode RMS trunk roll and success, seeds 0-19 | seeds 20-99:
-
-    k_level 0 (off)            0.534 deg 95 % | 0.540 deg 86 %
-    k_level 0.05 (default)     0.519 deg 95 % | 0.523 deg 85 %
-    k_level 0.2, limit 0.003   0.505 deg 95 % | 0.513 deg 79 %
-    k_level 0.2                0.481 deg 95 % | 0.492 deg 74 %
-
-A faster loop levels the trunk better but holds the lean it learnt during a push for longer
-after it, and the robot drifts off the beam more often. ``thrust(z, roll)`` runs it, robot by
-robot; without the trunk roll (``roll=None``, or a non-finite entry) the reference stays where
-it is.
+With the fixed model every robot's QP has the same matrices, so ``LinearMPC`` condenses it once
+and DAQP solves each robot's QP exactly from its own warm start: robot k of a batch gets, to
+the bit, what a single controller gets. The derivations (the pendulum row, the bounds, the
+levelling loop) are in the docs' Controllers page; the tuning sweeps behind each default in
+its Results / tuning page; ``benchmarks/mpc_batch.py`` and ``benchmarks/mpc_timing.py`` time
+the solvers and schemes.
 """
 
 from __future__ import annotations
@@ -137,24 +50,15 @@ LEVEL_LIMIT_RAD = 0.01
 
 
 def default_params() -> MPCParams:
-    """The tuned defaults (``benchmarks/mpc_vs_pid.py``, README).
+    """The tuned defaults (``benchmarks/mpc_vs_pid.py``; the sweeps: docs, Results / tuning).
 
-    Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight
-    (horizons 15 and 20 gave the same roll, dt 20 ms slightly worse); state weights on
-    (phi, pitch, phi_dot, w_y), input weights on the (Fz, Mx, My) deviation from the bias wrench.
-
-    R_Fz = 0.2 keeps the total thrust near the bias under a push. Thrust unloads the feet, and
-    the loaded feet's friction is what stops the sideways drift a push gives the robot: on
-    HuskyNarrowPathPush-v1 (seeds 0-19; measured with the gyro as the roll-rate state, before
-    the lean rate) R_Fz = 2e-3, which let the MPC raise Fz to about 40 N for roll authority,
-    survived 50 % of the episodes (RMS roll 0.70 deg), 2e-2 55 % (0.54 deg), 0.1 90 % (0.61),
-    0.2 95 % (0.64), 0.5 90 % (0.67), 1.0 95 % (0.69). With the lean rate, R_Fz 0.1 and 0.5
-    gave 95 % at 0.527 and 0.549 deg against 0.534 at 0.2 (no levelling); q_phi_dot 5 and 50
-    gave 0.534 and 0.549 against 0.534 at 20; a horizon of 20 steps 0.526 deg. These sweeps
-    ran with the OSQP solver (eps 1e-3); the DAQP default gives the same 95 % and 0.519 deg on
-    seeds 0-19 at the defaults (OSQP: 0.519 deg). No time limit, so results do not depend on
-    the machine's load; the iteration limit bounds a solve instead. The wrench bounds matter
-    only for ``inputs="wrench"``; ``eps_abs``, ``eps_rel`` only for ``solver="osqp"``.
+    Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight;
+    state weights on (phi, pitch, phi_dot, w_y), input weights on the (Fz, Mx, My) deviation
+    from the bias wrench. R_Fz = 0.2 keeps the total thrust near the bias under a push: thrust
+    unloads the feet, whose friction is what stops the sideways drift. No time limit (the
+    iteration limit bounds a solve), so results do not depend on the machine's load; the
+    wrench bounds matter only for ``inputs="wrench"``, ``eps_abs`` and ``eps_rel`` only for
+    ``solver="osqp"``.
     """
     return MPCParams(horizon=10, dt_s=0.01, q=(2000.0, 50.0, 20.0, 1.0), r=(0.2, 0.1, 1.0),
                      u_min=(0.0, -6.0, -4.8), u_max=(80.0, 6.0, 4.8), time_limit_s=None,
