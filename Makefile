@@ -42,6 +42,7 @@ demo: $(STAMP)
 	@echo "  results/demo_runs/ppo/HuskyNarrowPathPush-v2_1/   the trained agent (best_model.zip), its evaluations, TensorBoard logs (tb/)"
 	@echo "  results/eval/results.md   the evaluation table above (results.csv: every episode, results.json)"
 	@echo "  results/eval/comparison.png   success with 95 % intervals, distance, roll, cone violations, energy"
+	@echo "  results/eval/learning_curves.png   the new agent's learning curves, from its TensorBoard logs"
 	@echo "  results/eval/<env id>/   traces.png and one MP4 per policy, for each env"
 
 test: $(STAMP)

@@ -18,6 +18,7 @@ from husky_gym.training.evaluation import (
     summarise,
     write_report,
 )
+from husky_gym.training.evaluation.curves import has_logs, plot_learning_curves
 from husky_gym.training.trainer import parse_env_kwargs
 
 
@@ -125,6 +126,9 @@ def main(argv: list[str] | None = None) -> None:
             paths[f"traces {spec.env_id}"] = shown["traces"]
             for v in shown["videos"]:
                 paths[f"video {spec.env_id} {v.stem}"] = v
+        runs = [name for name in args.policies if has_logs(Path(name))]
+        if runs:
+            paths["learning curves"] = plot_learning_curves(runs, args.out)
     for what, path in paths.items():
         print(f"wrote {what}: {path}")
 

@@ -2,7 +2,8 @@
 
 One module per job: ``runner`` (episodes, one at a time or as vector envs, over worker
 processes), ``stats`` (summary rows, Wilson intervals), ``report`` (markdown, CSV, JSON),
-``plots`` (figures, one colour per policy) and ``video`` (showcase episodes, MP4 or GIF).
+``plots`` (figures, one colour per policy), ``curves`` (learning curves from a run's
+TensorBoard logs) and ``video`` (showcase episodes, MP4 or GIF).
 Everything is importable from here, as before the split.
 """
 
