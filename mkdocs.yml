@@ -72,6 +72,7 @@ nav:
       - HuskyWalk-v1: environments/HuskyWalk-v1.md
       - HuskyNarrowPath-v1: environments/HuskyNarrowPath-v1.md
       - HuskyNarrowPathPush-v2: environments/HuskyNarrowPathPush-v2.md
+      - HuskyLine-v0: environments/HuskyLine-v0.md
       - HuskyLabTrot-v0: environments/HuskyLabTrot-v0.md
       - HuskyWalk-v0: environments/HuskyWalk-v0.md
       - HuskyNarrowPath-v0: environments/HuskyNarrowPath-v0.md

@@ -65,7 +65,11 @@ VERSIONS: dict[str, list[tuple[str, str]]] = {
     ],
     "HuskyLabTrot": [
         ("v0", "Initial release: the lab's set-up (cross feet, the trot of the thesis' "
-               "fig. 6.4, the support rope lowered over the first 3 s, the Stabilize base)."),
+               "fig. 6.4 in its firmware's 5-point curves, the support rope lowered over the "
+               "first 3 s, the Stabilize base, the EDFs' rotor drag and Mz in the action)."),
+    ],
+    "HuskyLine": [
+        ("v0", "Initial release: a 0.05 m path, starting from a 3 cm stance."),
     ],
 }
 # Changes made to every id without a new version number.

@@ -60,3 +60,5 @@ HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
 # The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
 HuskyLabTrot-v0: *husky-ppo
+# The 0.05 m line: the narrow path's recipe (its kwargs come with the id).
+HuskyLine-v0: *narrowpath

@@ -48,3 +48,5 @@ HuskyNarrowPathPush-v0: *narrowpath
 HuskyNarrowPathPush-v1: *push
 # The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
 HuskyLabTrot-v0: *husky-sac
+# The 0.05 m line: the narrow path's recipe (its kwargs come with the id).
+HuskyLine-v0: *narrowpath

@@ -34,6 +34,9 @@ ENV_IDS: dict[str, dict] = {
     "HuskyWalk-v1": {"scene": "flat"},
     "HuskyNarrowPath-v1": {"scene": "beam"},
     "HuskyNarrowPathPush-v2": {"scene": "beam", **PUSHES},
+    # Half the beam: a 0.05 m path, the narrow trot with its feet on the line, starting from a
+    # 3 cm stance (the hips are 9 cm apart).
+    "HuskyLine-v0": {"scene": "beam", "beam_width": 0.05, "stance_width": 0.03},
     # The lab's set-up (thesis ch. 6): flat floor, cross feet, the trot of fig. 6.4 (0.1 m
     # steps, 0.5 s cycle), the EDFs under the Pixhawk's Stabilize, and the support rope
     # lowering the robot from its whole weight to 30 % of it over the first 3 s; the gait in
@@ -42,7 +45,7 @@ ENV_IDS: dict[str, dict] = {
                         "base_thrust": "stabilize", **LAB_ROPE, **LAB_YAW},
 }
 # The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.
-LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2",
+LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2", "HuskyLine-v0",
               "HuskyLabTrot-v0")
 
 

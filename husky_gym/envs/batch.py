@@ -100,7 +100,8 @@ class HuskyBatch:
         self.sim.set_thrust_time_constant(cfg.thrust_lag)
         self.dt = self.sim.timestep * cfg.frame_skip
         self.pipeline = LegPipeline(gait(cfg.gait_name, curve=cfg.gait_curve), self.robot,
-                                    self.dt, _GAIT_SCHEDULE_S, n=n)
+                                    self.dt, _GAIT_SCHEDULE_S, n=n,
+                                    stance_width_m=cfg.stance_width)
         self.allocation = ThrusterAllocation.from_params(self.robot.thruster,
                                                          yaw=cfg.yaw_wrench)
         self.max_thrust = self.robot.thruster.max_thrust_n
@@ -154,13 +155,17 @@ class HuskyBatch:
             self._mu[i] = self.sim.robots[i].friction_coefficient()
         self.sim.reset(mask)
         noise = cfg.reset_noise_scale
+        rest = self.pipeline.reset(mask)
         q, qd = np.zeros((self.n, 12)), np.zeros((self.n, 12))
         for i in robots:
             rng = self.rngs[i]
-            q[i] = self.sim.robots[i].joint_positions() + rng.uniform(-noise, noise, 12)
+            # The keyframe stands under the hips; another stance width stands at the gait's rest.
+            start = (self.sim.robots[i].joint_positions() if cfg.stance_width is None
+                     else rest[i])
+            q[i] = start + rng.uniform(-noise, noise, 12)
             qd[i] = rng.uniform(-noise, noise, 12)
         self.sim.set_joint_state(q, qd, mask)
-        self.sim.set_joint_targets(self.pipeline.reset(mask), mask)
+        self.sim.set_joint_targets(rest, mask)
         if self.controller is not None:
             self.controller.reset(mask)
         self.state.clear(mask, cfg.gait_rate)
@@ -266,7 +271,7 @@ class HuskyBatch:
         t = self.measured.sim.time
         for i in np.flatnonzero(t >= st.next_push):
             rng = self.rngs[i]
-            magnitude = rng.uniform(*cfg.push_magnitude)
+            magnitude = rng.uniform(*cfg.push_magnitude) * cfg.push_scale
             st.push_force[i] = magnitude * rng.choice([-1.0, 1.0])
             st.push_ends[i] = t[i] + rng.uniform(*cfg.push_duration)
             st.next_push[i] = st.push_ends[i] + rng.uniform(*cfg.push_interval)

@@ -51,6 +51,10 @@ class EnvConfig:
     points, only the middle one raised, so the apex is 3/8 of the step height)."""
     beam_width: float = 0.1
     """Beam width, m, in (0, 2]."""
+    stance_width: float | None = None
+    """Distance between the left and right feet standing, m, in [0.02, 0.3]; None: under the
+    hips (0.09 m apart). The robot starts there (the narrow trot then moves the feet onto the
+    centre line in their first swing), so a path narrower than the hips needs it."""
     feet: str = "point"
     """Feet: ``point`` (a 15 mm sphere per leg) or ``cross`` (the lab's 3D-printed cross feet,
     two 8 cm bars per leg); contacts, cone metrics and ``left_beam`` cover both."""
@@ -113,6 +117,9 @@ class EnvConfig:
     """Uniform noise on the joint angles (rad) and rates (rad/s) at reset, >= 0."""
     push_magnitude: Range = (0.0, 0.0)
     """Lateral push force at the trunk, drawn per push, random sign, N; pair >= 0."""
+    push_scale: float = 1.0
+    """Factor on every drawn push magnitude, >= 0: the rungs of a push ladder (1, 1.5, 2 on
+    ``HuskyNarrowPathPush-v2``)."""
     push_duration: Range = (0.1, 0.2)
     """Duration of a push, drawn per push, s; pair >= 0."""
     push_interval: Range = (2.0, 4.0)
@@ -166,6 +173,8 @@ class EnvConfig:
         if self.render_mode is not None:
             _one_of("render_mode", self.render_mode, RENDER_MODES)
         _number("beam_width", self.beam_width, low=0.0, high=2.0, low_open=True)
+        if self.stance_width is not None:
+            _number("stance_width", self.stance_width, low=0.02, high=0.3)
         _integer("frame_skip", self.frame_skip, low=1)
         _number("gait_rate", self.gait_rate, low=0.0, high=3.0, low_open=True)
         if not isinstance(self.speed_action, bool):
@@ -187,7 +196,7 @@ class EnvConfig:
         for name in ("forward_reward_weight", "healthy_reward", "roll_cost_weight",
                      "cone_cost_weight", "thrust_cost_weight", "action_rate_cost_weight",
                      "reset_noise_scale", "thrust_lag", "observation_noise_scale",
-                     "rope_stiffness", "rope_lowering_s", "yaw_torque_scale"):
+                     "rope_stiffness", "rope_lowering_s", "yaw_torque_scale", "push_scale"):
             _number(name, getattr(self, name), low=0.0)
         _number("max_roll", self.max_roll, low=0.0, high=math.pi, low_open=True)
         _number("min_trunk_clearance", self.min_trunk_clearance, low=0.0)

@@ -32,9 +32,14 @@ def leg_kinematics(robot: RobotParams) -> LegKinematics:
     return LegKinematics(robot.leg.thigh_length_m, robot.leg.shank_length_m, lower, upper)
 
 
-def neutral_stance(robot: RobotParams) -> np.ndarray:
-    """(4, 3) rest foot positions in hip frames: straight under each hip at the stance depth."""
-    return np.tile([0.0, 0.0, -robot.leg.stance_depth_m], (4, 1))
+def neutral_stance(robot: RobotParams, width_m: float | None = None) -> np.ndarray:
+    """(4, 3) rest foot positions in hip frames at the stance depth: straight under each hip,
+    or with ``width_m`` the left and right feet that far apart, centred under the trunk."""
+    rest = np.tile([0.0, 0.0, -robot.leg.stance_depth_m], (4, 1))
+    if width_m is not None:
+        hip_y = np.array(robot.hip_positions_m())[:, 1]
+        rest[:, 1] = np.sign(hip_y) * 0.5 * width_m - hip_y
+    return rest
 
 
 def cycles_for(table: GaitTable, seconds: float) -> int:
@@ -142,7 +147,7 @@ class LegPipeline:
     """
 
     def __init__(self, table: GaitTable, robot: RobotParams, control_dt: float,
-                 seconds: float, n: int = 1) -> None:
+                 seconds: float, n: int = 1, stance_width_m: float | None = None) -> None:
         if not (isinstance(control_dt, (int, float, np.floating)) and
                 0.0 < control_dt < float("inf")):
             raise ValueError(f"control_dt must be a finite number > 0 s, got {control_dt!r}")
@@ -150,7 +155,12 @@ class LegPipeline:
         self.control_dt = float(control_dt)
         self.n = _robot_count(n)
         self.kinematics = leg_kinematics(robot)
-        self.scheduler = GaitScheduler(table, neutral_stance(robot), cycles_for(table, seconds))
+        if stance_width_m is not None and not (isinstance(stance_width_m, (int, float))
+                                               and 0.0 < stance_width_m < 1.0):
+            raise ValueError(f"stance_width_m must be in (0, 1) m or None, got "
+                             f"{stance_width_m!r}")
+        self.scheduler = GaitScheduler(table, neutral_stance(robot, stance_width_m),
+                                       cycles_for(table, seconds))
         self.limiter = RateLimiter(control_dt, robot.servo.max_speed_rad_s,
                                    self.kinematics.joint_lower, self.kinematics.joint_upper)
         self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()), control_dt,

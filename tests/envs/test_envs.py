@@ -98,7 +98,8 @@ def test_pickling_round_trips_mid_episode(env_id: str) -> None:
 def test_zero_residual_reproduces_the_open_loop_gait(env_id: str) -> None:
     env = gym.make(env_id, action_mode="residual", reset_noise_scale=0.0)
     husky = env.unwrapped
-    reference = LegPipeline(husky.table, husky.robot, husky.dt, 3600.0)
+    reference = LegPipeline(husky.table, husky.robot, husky.dt, 3600.0,
+                            stance_width_m=husky.config.stance_width)
     obs, _ = env.reset(seed=0)
     reference.reset()
     for _ in range(120):
