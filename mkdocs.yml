@@ -81,6 +81,7 @@ nav:
       - Vector environments: environments/vector.md
   - Controllers: controllers.md
   - The lab set-up: lab-setup.md
+  - What is physically possible: physics-limits.md
   - Training and evaluation: training.md
   - Results:
       - results/index.md

@@ -94,7 +94,8 @@ class HuskyBatch:
         self.rngs = rngs
         self.robot = RobotParams(
             foot=FootParams(kind=cfg.feet),
-            thruster=ThrusterParams(drag_torque_per_thrust_m=cfg.edf_drag_torque))
+            thruster=ThrusterParams(drag_torque_per_thrust_m=cfg.edf_drag_torque,
+                                    tilt_deg=cfg.edf_tilt_deg))
         self.scene = SceneParams(name=cfg.scene, beam_width_m=cfg.beam_width)
         self.sim = HuskySimBatch(build_model(self.robot, self.scene), n, threads=threads)
         self.sim.set_thrust_time_constant(cfg.thrust_lag)

@@ -84,6 +84,9 @@ class EnvConfig:
     """Wrench of action 1: (Fz N, Mx N m, My N m), each >= 0."""
     yaw_torque_scale: float = 0.4
     """Yaw torque Mz of action 1 with ``wrench_axes="Fz Mx My Mz"``, N m, >= 0."""
+    edf_tilt_deg: float = 0.0
+    """Lateral tilt of each EDF's axis, outward positive, deg, in [-45, 45]; 0: vertical, as
+    published (a tilt trades roll authority for a lateral force)."""
     edf_drag_torque: float = 0.0
     """Each EDF's rotor drag torque about its axis per N of thrust, m (N m / N), in [0, 0.1],
     the signs alternating as on an X quadrotor, so thrust differences yaw the robot; 0: none
@@ -203,6 +206,7 @@ class EnvConfig:
         _number("max_trunk_rise", self.max_trunk_rise, low=0.0, low_open=True)
         _number("rope_fraction", self.rope_fraction, low=0.0, high=1.0)
         _number("edf_drag_torque", self.edf_drag_torque, low=0.0, high=_MAX_DRAG_TORQUE_M)
+        _number("edf_tilt_deg", self.edf_tilt_deg, low=-45.0, high=45.0)
         _range("push_magnitude", self.push_magnitude, low=0.0)
         _range("push_duration", self.push_duration, low=0.0)
         _range("push_interval", self.push_interval, low=0.0, low_open=True)

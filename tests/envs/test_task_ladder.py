@@ -69,3 +69,20 @@ def test_push_scale_scales_every_push() -> None:
 def test_bad_ladder_kwargs_name_themselves(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         gym.make("HuskyLine-v0", **kwargs)
+
+
+def test_edf_tilt_reaches_the_model_and_the_allocation() -> None:
+    env = gym.make("HuskyNarrowPath-v1", edf_tilt_deg=-15.0)
+    batch = env.unwrapped.batch
+    assert batch.robot.thruster.tilt_deg == -15.0
+    # Inward tilt: the thrust lines pass farther from the trunk origin, a longer roll lever
+    # (y cos t - z sin t = 0.222 m against 0.15 m) and a lateral force from the left/right
+    # difference.
+    full = batch.allocation.full_matrix
+    np.testing.assert_allclose(abs(full[3, 1]), 0.15 * np.cos(np.radians(15.0))
+                               + 0.30 * np.sin(np.radians(15.0)), rtol=1e-9)
+    assert abs(full[1, 1]) > 0.2
+    vertical = gym.make("HuskyNarrowPath-v1").unwrapped.batch.allocation.full_matrix
+    assert not vertical[1].any()  # vertical EDFs: no lateral force
+    with pytest.raises(ValueError, match="edf_tilt_deg"):
+        gym.make("HuskyNarrowPath-v1", edf_tilt_deg=60.0)
