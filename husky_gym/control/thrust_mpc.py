@@ -49,6 +49,13 @@ LEVEL_GAIN_PER_S = 0.05  # trunk-levelling loop (module doc)
 LEVEL_LIMIT_RAD = 0.01
 
 
+def support_pendulum(hrom: HROM) -> tuple[float, float]:
+    """The robot as an inverted pendulum on its support line: the CoM's height over the soles
+    at the nominal stance, m, and the roll inertia about that line, kg m^2 (parallel axes)."""
+    h = float(hrom.com_m[2] + hrom.robot.leg.stance_depth_m + hrom.sole_depth_m)
+    return h, float(hrom.inertia[0, 0] + hrom.mass_kg * h * h)
+
+
 def default_params() -> MPCParams:
     """The tuned defaults (``benchmarks/mpc_vs_pid.py``; the sweeps: docs, Results / tuning).
 
@@ -211,10 +218,7 @@ class ThrustMPC:
         b_com = np.array(self.allocation.matrix)  # (3, 4): EDF -> wrench about the CoM
         self.b_com = b_com
         m = self.hrom.mass_kg
-        self.support_height_m = float(self.hrom.com_m[2] + robot.leg.stance_depth_m
-                                      + self.hrom.sole_depth_m)
-        self.support_inertia_kgm2 = float(self.hrom.inertia[0, 0]
-                                          + m * self.support_height_m**2)
+        self.support_height_m, self.support_inertia_kgm2 = support_pendulum(self.hrom)
         self._mgh = m * GRAVITY_MPS2 * self.support_height_m
         bias_f = np.full(4, float(bias_thrust_n))
         self.bias_forces = bias_f
