@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -95,6 +96,7 @@ def main(argv: list[str] | None = None) -> None:
 
     import husky_gym  # noqa: F401
     from husky_gym import policies
+    from husky_gym.policies.agent import EnvMismatchWarning
 
     try:
         kwargs = parse_env_kwargs(args.env_kwargs)
@@ -104,7 +106,9 @@ def main(argv: list[str] | None = None) -> None:
                 raise ValueError(f"unknown env id {spec.env_id!r}")
             for name in args.policies:
                 env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
-                policies.make(name, env)
+                with warnings.catch_warnings():  # evaluate() shows them, once
+                    warnings.simplefilter("ignore", EnvMismatchWarning)
+                    policies.make(name, env)
                 env.close()
     except ValueError as err:
         sys.exit(f"evaluate.py: error: {err}")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import time
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -256,9 +257,19 @@ def batchable(name: str) -> bool:
 
 
 def _worker(task: tuple[str, EnvSpec, list[int], bool]) -> list[Episode]:
+    import husky_gym  # noqa: F401
+    from husky_gym.policies.agent import EnvMismatchWarning
+
+    # The caller showed them once (evaluate.py makes every policy on every env before it runs
+    # them); a task per worker and batch would repeat them.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EnvMismatchWarning)
+        return _run_task(task)
+
+
+def _run_task(task: tuple[str, EnvSpec, list[int], bool]) -> list[Episode]:
     import gymnasium as gym
 
-    import husky_gym  # noqa: F401
     from husky_gym import policies
 
     name, spec, seeds, batched = task
@@ -288,6 +299,21 @@ def _worker(task: tuple[str, EnvSpec, list[int], bool]) -> list[Episode]:
     return out
 
 
+def _warn_mismatches(policy_names: list[str], specs: list[EnvSpec]) -> None:
+    """Each trained agent made once on each spec in this process: its mismatch warnings."""
+    import gymnasium as gym
+
+    from husky_gym import policies
+
+    for spec in specs:
+        for name in policy_names:
+            if name in policies.BASELINES:
+                continue
+            env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
+            policies.make(name, env)
+            env.close()
+
+
 def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
              workers: int = 1, progress: bool = True, batched: bool = True,
              log: Callable[[str], None] | None = None) -> list[Episode]:
@@ -296,9 +322,12 @@ def evaluate(policy_names: list[str], specs: list[EnvSpec], seeds: list[int],
     With ``batched``, a policy that acts on batches (``batchable``) runs its seeds as vector
     envs of at most ``BATCH_SIZE`` robots (``run_batch``); the others run one episode at a
     time. Tasks are spread over ``workers`` processes. ``progress`` shows a bar; without it,
-    ``log`` (e.g. ``print``) gets one line per finished task with the time left.
+    ``log`` (e.g. ``print``) gets one line per finished task with the time left. An agent
+    made for an env unlike its training env warns once per spec, here (``EnvMismatchWarning``),
+    not in every task.
     """
     seeds = [int(s) for s in seeds]
+    _warn_mismatches(policy_names, specs)
     tasks = []
     for spec in specs:
         for name in policy_names:
