@@ -30,6 +30,7 @@ def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: 
 
     import husky_gym  # noqa: F401
     from husky_gym import policies
+    from husky_gym.policies.agent import EnvMismatchWarning
 
     traces: dict[str, Trace] = {}
     notes: dict[str, str] = {}
@@ -41,8 +42,11 @@ def record_showcase(policy_names: list[str], spec: EnvSpec, seed: int, out_dir: 
             kwargs.update(render_mode="rgb_array", width=width, height=height)
         env = gym.make(spec.env_id, **kwargs)
         frames: list | None = [] if video else None
-        episode, trace = run_episode(env, policies.make(name, env), seed, trace=True,
-                                     frames=frames, frame_every=FRAME_EVERY)
+        with warnings.catch_warnings():  # the evaluation before showed them
+            warnings.simplefilter("ignore", EnvMismatchWarning)
+            policy = policies.make(name, env)
+        episode, trace = run_episode(env, policy, seed, trace=True, frames=frames,
+                                     frame_every=FRAME_EVERY)
         traces[name] = trace
         failures[name] = episode.failure
         if episode.failure:
