@@ -20,17 +20,34 @@ HuskyNarrowPath-v1: &narrowpath
   env_kwargs:
     base_thrust: pid
 
-# The pushed narrow path with domain randomisation on top of the thrust MPC (as PPO's entry).
-# Foot-residual noise is what breaks the gait here (i.i.d. 2.4 mm per step took the zero
-# action's success from 6/10 to 0/10), so the residuals are scaled to 1 cm, the initial
-# policy std is e^-3 and the entropy coefficient starts at 0.01 (auto-tuned from there).
+# The pushed narrow path with domain randomisation on top of the thrust MPC, with PPO's env
+# kwargs (base_thrust mpc, 1 cm residuals, cone cost 0.5, the randomisation ranges), 16 robots
+# of the native vector env, one gradient step of batch 256 per vector step (update-to-data
+# 1/16). The gradient step is the cost on this CPU (benchmarks/sac_time_breakdown.py, one
+# thread: 6.4 ms with 128x128 nets, 14 ms with 256x256, against 2.5 ms for stepping all 16
+# robots); 128x128 trains 1.45x faster than 256x256 with the same 100 % success.
+# Plain SAC with these settings learns nothing (0 % success on 20 nominal episodes after 200k
+# steps, with or without the 10k-step uniform warm-up, with or without gSDE): the actor's mean
+# runs to +-0.5..0.8 of full scale within 4k steps (the young critic's slope), whatever the
+# learning rate. train.py's SAC is ResidualSAC (husky_gym/training/residual_sac.py):
+# residual_l2 10 (a cost on the action, scaled by the critic, that keeps the policy near the
+# base controller unless the critic pays for more: 0 % without it, 100 % with it) and
+# mean_init_gain 0.01 (the policy starts at the base controller). 100 % success on 100 nominal
+# episodes after 200k steps (benchmarks/sac_ablation.py). log_std_init applies only with gSDE
+# (use_sde): SB3's plain SAC actor has a state-dependent log-std head initialised near 0 (std ~1, every residual
+# at full-scale noise), which is what made the earlier runs fly. No warm-up (learning_starts 0):
+# the first actions are the initial policy's, near the base controller's zero action.
 HuskyNarrowPathPush-v2: &push
   <<: *husky-sac
   n_timesteps: !!float 2e5
+  n_envs: 16
   normalize: "dict(norm_obs=True, norm_reward=False)"
   ent_coef: 'auto_0.01'
-  learning_starts: 10000
-  policy_kwargs: "dict(log_std_init=-3, net_arch=[256, 256])"
+  learning_starts: 0
+  use_sde: true
+  residual_l2: 10.0
+  mean_init_gain: 0.01
+  policy_kwargs: "dict(log_std_init=-4, net_arch=[128, 128])"
   env_kwargs:
     base_thrust: mpc
     cone_cost_weight: 0.5

@@ -169,9 +169,13 @@ def load(algo: str, env_id: str, path: Path | None = None) -> Hyperparams:
 
 
 def algo_class(algo: str) -> type:
-    from stable_baselines3 import PPO, SAC
+    """The class train.py builds: SB3's PPO, and for SAC ``ResidualSAC`` (SB3's SAC, with
+    options for a residual policy that are off unless the entry sets them)."""
+    from stable_baselines3 import PPO
 
-    classes = {"ppo": PPO, "sac": SAC}
+    from husky_gym.training.residual_sac import ResidualSAC
+
+    classes = {"ppo": PPO, "sac": ResidualSAC}
     if algo not in classes:
         raise ValueError(f"algo must be one of {tuple(classes)}, got {algo!r}")
     return classes[algo]
