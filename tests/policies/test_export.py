@@ -39,18 +39,37 @@ HuskyNarrowPath-v0:
   env_kwargs:
     base_thrust: pid
 """
+# The shipped SAC recipe's actor: gSDE, and ResidualSAC's options.
+TINY_SAC_SDE = """
+HuskyNarrowPath-v0:
+  n_timesteps: 128
+  policy: 'MlpPolicy'
+  normalize: true
+  learning_starts: 0
+  buffer_size: 1000
+  batch_size: 32
+  use_sde: true
+  residual_l2: 10.0
+  mean_init_gain: 0.01
+  policy_kwargs: "dict(log_std_init=-4, net_arch=[32, 32])"
+  env_kwargs:
+    base_thrust: pid
+"""
 ATOL = 1e-5
+ALGOS = ["ppo", "sac", "sac-sde"]
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("export_runs")
     out = {}
-    for algo, env, text in (("ppo", "HuskyWalk-v0", TINY_PPO),
-                            ("sac", "HuskyNarrowPath-v0", TINY_SAC)):
-        hp = root / f"{algo}.yml"
+    for key, env, text in (("ppo", "HuskyWalk-v0", TINY_PPO),
+                           ("sac", "HuskyNarrowPath-v0", TINY_SAC),
+                           ("sac-sde", "HuskyNarrowPath-v0", TINY_SAC_SDE)):
+        hp = root / f"{key}.yml"
         hp.write_text(text)
-        out[algo] = train(TrainArgs(env=env, algo=algo, hyperparams=str(hp),
+        algo = key.split("-")[0]
+        out[key] = train(TrainArgs(env=env, algo=algo, hyperparams=str(hp),
                                     run_dir=str(root), eval_freq=10**9,
                                     checkpoint_freq=10**9, progress_bar=False, verbose=0))
     return out
@@ -90,7 +109,7 @@ def test_load_agent_reads_env_id_and_kwargs_from_the_run(agents) -> None:
     assert ppo.obs_mean is not None and sac.obs_mean is not None  # model.zip + vecnormalize
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ALGOS)
 def test_torchscript_acts_like_the_agent(algo, runs, agents, tmp_path) -> None:
     agent, env_id, env_kwargs = agents[algo]
     out = export(str(runs[algo]), tmp_path / f"{algo}.pt")
@@ -109,12 +128,12 @@ def test_torchscript_acts_like_the_agent(algo, runs, agents, tmp_path) -> None:
                                rtol=0, atol=ATOL)
     meta = read_metadata(out)
     assert meta == json.loads(module.metadata_json)
-    assert meta["algo"] == algo.upper() and meta["env_id"] == env_id
+    assert meta["algo"] == algo.split("-")[0].upper() and meta["env_id"] == env_id
     assert meta["env_kwargs"] == env_kwargs and meta["normalised"] is True
     assert (meta["obs_dim"], meta["action_dim"]) == (batch.shape[1], expected.shape[1])
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ALGOS)
 def test_onnx_acts_like_the_agent(algo, runs, agents, tmp_path) -> None:
     pytest.importorskip("onnx")
     pytest.importorskip("onnxscript")
@@ -132,7 +151,7 @@ def test_onnx_acts_like_the_agent(algo, runs, agents, tmp_path) -> None:
     import onnx
 
     props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
-    assert props["env_id"] == env_id and props["algo"] == algo.upper()
+    assert props["env_id"] == env_id and props["algo"] == algo.split("-")[0].upper()
     assert read_metadata(out)["env_kwargs"] == env_kwargs
 
 
