@@ -32,10 +32,12 @@ HuskyNarrowPath-v1: &narrowpath
 # learning rate. train.py's SAC is ResidualSAC (husky_gym/training/residual_sac.py):
 # residual_l2 10 (a cost on the action, scaled by the critic, that keeps the policy near the
 # base controller unless the critic pays for more: 0 % without it, 100 % with it) and
-# mean_init_gain 0.01 (the policy starts at the base controller). 100 % success on 100 nominal
-# episodes after 200k steps (benchmarks/sac_ablation.py). log_std_init applies only with gSDE
-# (use_sde): SB3's plain SAC actor has a state-dependent log-std head initialised near 0 (std ~1, every residual
-# at full-scale noise), which is what made the earlier runs fly. No warm-up (learning_starts 0):
+# mean_init_gain 0.01 (the policy starts at the base controller). 99-100 % success on 100
+# nominal episodes after 200k steps for seeds 0-2 (3-4 min each; the shipped
+# sac-narrowpath-push is seed 1; ablations: benchmarks/sac_ablation.py). log_std_init applies
+# only with gSDE (use_sde): SB3's plain SAC actor has a state-dependent log-std head
+# initialised near 0 (std ~1, every residual at full-scale noise), which is what made the
+# earlier runs fly. No warm-up (learning_starts 0):
 # the first actions are the initial policy's, near the base controller's zero action.
 HuskyNarrowPathPush-v2: &push
   <<: *husky-sac
