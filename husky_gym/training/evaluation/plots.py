@@ -28,6 +28,7 @@ POLICY_COLOURS: dict[str, str] = {
     "stabilize": "#8c564b",
     "ppo-narrowpath-push": "#2ca02c",
     "ppo-narrowpath-push-v2": "#98df8a",
+    "sac-narrowpath-push": "#9467bd",
 }
 # For any other policy, in the order the policies were given.
 AGENT_PALETTE = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
