@@ -8,6 +8,7 @@ baseline and an env base behave identically.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -45,6 +46,17 @@ class BalanceInput:
         return int(self.roll.shape[0])
 
 
+def check_controller(limit_name: str, limit: float, dt: float, n: int) -> None:
+    """A ValueError naming the argument, unless ``limit`` (the thrust limit, N) is finite and
+    >= 0, the control period ``dt`` finite and > 0 (s) and ``n`` (robots) an integer >= 1."""
+    if not (math.isfinite(limit) and limit >= 0):
+        raise ValueError(f"{limit_name} must be a finite number >= 0, got {limit!r}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a finite number > 0 (s), got {dt!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+
+
 class ThrustController(Protocol):
     """A batched balance controller at a fixed control period.
 
@@ -60,4 +72,4 @@ class ThrustController(Protocol):
     def __call__(self, measured: BalanceInput) -> np.ndarray: ...
 
 
-__all__ = ["BalanceInput", "ThrustController"]
+__all__ = ["BalanceInput", "ThrustController", "check_controller"]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from husky_gym.control.protocol import BalanceInput
+from husky_gym.control.protocol import BalanceInput, check_controller
 
 # +1 for EDFs on the right side (-y): order FR, FL, BR, BL.
 _RIGHT_SIDE = np.array([1.0, -1.0, 1.0, -1.0])
@@ -174,12 +174,7 @@ class RollPID:
 
     def __init__(self, gains: RollPIDGains, max_thrust_n: float, dt: float, n: int = 1,
                  bias_thrust_n: float | None = None) -> None:
-        if not (math.isfinite(max_thrust_n) and max_thrust_n >= 0):
-            raise ValueError(f"max_thrust_n must be a finite number >= 0, got {max_thrust_n!r}")
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 (s), got {dt!r}")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        check_controller("max_thrust_n", max_thrust_n, dt, n)
         bias = gains.bias_thrust_n if bias_thrust_n is None else bias_thrust_n
         if not (isinstance(bias, (int, float)) and math.isfinite(bias)
                 and 0 <= bias <= max_thrust_n):

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from husky_gym.control.protocol import BalanceInput
+from husky_gym.control.protocol import BalanceInput, check_controller
 from husky_gym.robot.params import ThrusterParams
 
 
@@ -82,12 +82,7 @@ class Stabilize:
                  dt: float, n: int = 1, throttle_n: float = 5.0,
                  spin: tuple[float, ...] = (1.0, -1.0, -1.0, 1.0),
                  drag_torque_per_thrust_m: float = 0.0) -> None:
-        if not (math.isfinite(max_thrust_n) and max_thrust_n >= 0):
-            raise ValueError(f"max_thrust_n must be a finite number >= 0, got {max_thrust_n!r}")
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 (s), got {dt!r}")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        check_controller("max_thrust_n", max_thrust_n, dt, n)
         if not (math.isfinite(throttle_n) and 0 <= throttle_n <= max_thrust_n):
             raise ValueError(f"throttle_n must be in [0, max_thrust_n] ([0, {max_thrust_n}] N), "
                              f"got {throttle_n!r}")
