@@ -113,7 +113,13 @@ def _work(args: argparse.Namespace, trials: int) -> None:
     study = optuna.load_study(study_name=args.study_name, storage=storage_for(args.storage),
                               sampler=optuna.samplers.TPESampler(n_startup_trials=5),
                               pruner=optuna.pruners.MedianPruner(n_startup_trials=3))
-    study.optimize(_Objective(args), n_trials=trials)
+    try:
+        study.optimize(_Objective(args), n_trials=trials)
+    except KeyboardInterrupt:  # the running trial's run was saved; Optuna marked it failed
+        print("tune: interrupted: the running trial is marked failed (its run folder was "
+              "saved); the study keeps every finished trial, and the same command goes on",
+              file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -163,9 +169,16 @@ def main(argv: list[str] | None = None) -> None:
         procs = [context.Process(target=_work, args=(args, n)) for n in shares if n]
         for proc in procs:
             proc.start()
-        for proc in procs:
-            proc.join()
+        try:
+            for proc in procs:
+                proc.join()
+        except KeyboardInterrupt:  # the workers got it too: let them save and stop
+            for proc in procs:
+                proc.join()
+            raise SystemExit(130) from None
         failed = [proc.exitcode for proc in procs if proc.exitcode]
+        if 130 in failed:
+            raise SystemExit(130)
         if failed:
             sys.exit(f"tune: error: {len(failed)} worker(s) failed (exit codes {failed})")
     study = optuna.load_study(study_name=args.study_name, storage=storage_for(args.storage))

@@ -43,3 +43,33 @@ def test_bad_arguments_fail_before_any_worker(tmp_path: Path) -> None:
                             cwd=ROOT)
     assert result.returncode != 0 and "HuskyNope-v0" in result.stderr
     assert not (tmp_path / "s.log").exists()
+
+
+def test_ctrl_c_stops_with_130_and_keeps_the_study(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    storage = tmp_path / "study.log"
+    cmd = [sys.executable, "-m", "husky_gym.training.tune", "--algo", "ppo",
+           "--env", "HuskyWalk-v1", "--storage", str(storage), "--study-name", "stop",
+           "--n-trials", "3", "--timesteps", "64", "--evaluations", "1", "--eval-episodes", "1",
+           "--n-envs", "2", "--run-dir", str(tmp_path / "runs")]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    from husky_gym.training.tune import storage_for
+
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:  # interrupt once a trial is running
+        time.sleep(1.0)
+        if storage.exists():
+            trials = optuna.load_study(study_name="stop",
+                                       storage=storage_for(str(storage))).trials
+            if trials:
+                break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted" in err
+    study = optuna.load_study(study_name="stop", storage=storage_for(str(storage)))
+    assert study.trials and all(t.state != optuna.trial.TrialState.RUNNING
+                                for t in study.trials)
