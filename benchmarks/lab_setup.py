@@ -19,8 +19,8 @@ import gymnasium as gym
 import numpy as np
 
 import husky_gym  # noqa: F401
-from husky_gym import policies
 from husky_gym.envs import PUSHES
+from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
 
 CELLS = (("flat", "HuskyWalk-v1", {}), ("flat, pushes", "HuskyWalk-v1", PUSHES),
          ("beam", "HuskyNarrowPath-v1", {}), ("beam, pushes", "HuskyNarrowPathPush-v2", {}))
@@ -28,26 +28,11 @@ POLICIES = ("stabilize", "pid", "mpc")
 
 
 def episodes(env_id: str, kwargs: dict, policy: str, n: int) -> tuple[float, float, float]:
-    """Success rate, mean of the episodes' RMS roll (deg, to the end or the failure) and the
-    mean distance walked (m) of n seeded episodes run as one batch."""
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    pol = policies.make(policy, env)
-    obs, info = env.reset(seed=0)
-    pol.reset(0)
-    alive = np.ones(n, dtype=bool)
-    sq, steps, x = np.zeros(n), np.zeros(n), np.zeros(n)
-    for _ in range(env.unwrapped.max_episode_steps):  # every robot's first episode
-        obs, _, terminated, truncated, info = env.step(pol.act(obs, info))
-        ended = terminated | truncated
-        last = info["final_info"] if ended.any() else info
-        roll = np.where(ended, last["roll"], info["roll"]) if ended.any() else info["roll"]
-        sq += np.where(alive, roll ** 2, 0.0)
-        steps += alive
-        x = np.where(alive, np.where(ended, last["x_position"], info["x_position"]), x)
-        alive &= ~terminated
-    env.close()
-    rms = np.degrees(np.sqrt(sq / np.maximum(steps, 1)))
-    return float(alive.mean()), float(rms.mean()), float(x.mean())
+    """Success rate, mean of the episodes' RMS roll (deg) and mean distance walked (m) of n
+    seeded episodes (evaluate.py's runner, as one batch)."""
+    row = summarise(evaluate([policy], [EnvSpec(env_id, kwargs)], list(range(n)),
+                             progress=False))[0]
+    return row["success_rate"], row["rms_roll_deg"], row["distance_m"]
 
 
 def supply_current(stand: bool, seconds: float, from_s: float) -> float:

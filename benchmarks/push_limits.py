@@ -23,7 +23,8 @@ import math
 import warnings
 
 import husky_gym  # noqa: F401
-from husky_gym.control.thrust_mpc import ThrustMPC
+from husky_gym.control.thrust_mpc import support_pendulum
+from husky_gym.dynamics.hrom import HROM, HROMOptions
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams, ThrusterParams
 from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
 
@@ -37,10 +38,11 @@ BIAS_FZ_N = 20.0  # 4 x the 5 N bias
 def bounds(tilt_deg: float, fz_n: float, half_width_m: float) -> dict[str, float]:
     """The three bounds of the module doc, N s (the friction one as a force, N)."""
     robot = RobotParams(thruster=ThrusterParams(tilt_deg=tilt_deg))
-    # The MPC's pendulum: its support height, roll inertia and allocation about the CoM.
-    mpc = ThrustMPC(robot, BIAS_FZ_N / 4, robot.thruster.time_constant_s)
-    m, h, inertia = mpc.hrom.mass_kg, mpc.support_height_m, mpc.support_inertia_kgm2
-    roll = float(mpc.allocation.max_roll_torque(fz_n))
+    # The thrust MPC's pendulum: the free-flight HROM, its allocation about the CoM.
+    hrom = HROM(robot, options=HROMOptions(ground=False))
+    m = hrom.mass_kg
+    h, inertia = support_pendulum(hrom)
+    roll = float(hrom.allocation.max_roll_torque(fz_n))
     g = GRAVITY_MPS2
     return {"roll_torque_nm": roll,
             "pendulum_ns": roll * math.sqrt(inertia / (m * g * h)) / h,
