@@ -146,6 +146,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> None:
+    try:
+        _main(argv)
+    except KeyboardInterrupt:  # before or between trials: nothing of the study is lost
+        print("tune: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+def _main(argv: list[str] | None) -> None:
     args = build_parser().parse_args(argv)
     for name in ("n_trials", "workers", "timesteps", "evaluations", "eval_episodes"):
         if getattr(args, name) < 1:

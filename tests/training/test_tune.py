@@ -54,18 +54,17 @@ def test_ctrl_c_stops_with_130_and_keeps_the_study(tmp_path: Path) -> None:
            "--env", "HuskyWalk-v1", "--storage", str(storage), "--study-name", "stop",
            "--n-trials", "3", "--timesteps", "64", "--evaluations", "1", "--eval-episodes", "1",
            "--n-envs", "2", "--run-dir", str(tmp_path / "runs")]
+    import os
+
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     from husky_gym.training.tune import storage_for
 
     deadline = time.monotonic() + 300
-    while time.monotonic() < deadline:  # interrupt once a trial is running
-        time.sleep(1.0)
-        if storage.exists():
-            trials = optuna.load_study(study_name="stop",
-                                       storage=storage_for(str(storage))).trials
-            if trials:
-                break
+    while time.monotonic() < deadline:  # interrupt once a trial's training has started
+        line = proc.stdout.readline()
+        if not line or line.startswith("train:"):
+            break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err[-2000:]
