@@ -1,39 +1,42 @@
 """Ways to step N Husky beam models per batch step, and the cost of reading them.
 
     python benchmarks/physics_threads.py [--repeats 5] [--substeps 5] [--sizes 1 16 64 256]
-        [--skip-mujoco-batch]
 
 Each robot has its own MjModel copy and MjData; every batch step sets random-ish servo targets
 (the standing pose +- 0.1 rad, outside the timed region) and advances every robot ``substeps``
-physics steps. Ways, each at 1 and 2 threads:
+physics steps. Ways:
 
-- loop: ``HuskySimBatch(threads=1).step`` (a plain loop of mj_step(nstep=...))
-- pool: ``HuskySimBatch(threads=2).step`` (persistent Python threads, one contiguous chunk each;
-  mj_step releases the GIL)
-- rollout: ``mujoco.rollout.Rollout(nthread=...)`` on the per-robot models; the state in (time,
-  qpos, qvel, act, warm start, controls) and out (mj_setState) is copied every batch step.
-  It leaves the robots' MjData without contacts, forces or kinematics of the new state, and
-  gives no warm start back, so it could not serve ``read()`` as is; it is timed as a bound.
-- mujoco.batch: ``mujoco.batch.Batch(persistent=True)`` with the per-robot models (its own
-  MjData per robot, C threads), for reference.
+- loop: a plain Python loop of mj_step(nstep=...) over the robots' MjData (one thread)
+- py-threads: persistent Python threads, one contiguous chunk of robots each, around mj_step
+  (which releases the GIL); the calling thread steps the first chunk
+- sim-batch: ``HuskySimBatch.step``, MuJoCo's ``mujoco.batch.Batch`` (persistent, the robots'
+  own models) that the envs run on, at 1 and 2 threads
+- rollout: ``mujoco.rollout.Rollout(nthread=...)`` on the per-robot models, the state in (time,
+  qpos, qvel, act, warm start, controls) and out (mj_setState) copied every batch step; it
+  leaves the MjData without contacts, forces or kinematics of the new state, so it is timed as
+  a bound only
 
 Prints the median over repeats of the time per batch step and the ratio
 N x substeps x (single mj_step time) / (batch step time): 1 is a loop without overhead, above 1
-is a parallel gain. Then ``read()`` per robot against the individual ``HuskySim`` getters.
+is a parallel gain. Then ``HuskySimBatch.read()`` per robot against ``HuskySim``'s individual
+getters on lone robots.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import queue
 import statistics
+import threading
 import time
 
 import mujoco
-import mujoco.batch
 import mujoco.rollout
 import numpy as np
 
 from husky_gym.robot.model import build_model
+from husky_gym.sim.adapter import HuskySim
 from husky_gym.sim.batch import HuskySimBatch
 
 _TARGET_SPREAD_RAD = 0.1
@@ -41,33 +44,38 @@ _MIN_REPEAT_S = 0.1  # each way runs about this long per repeat
 _STEP_GUESS_S = 15e-6  # one mj_step of the beam model, for sizing the runs
 
 
-def _targets(stand: np.ndarray, steps: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return stand + rng.uniform(-_TARGET_SPREAD_RAD, _TARGET_SPREAD_RAD, (steps, *stand.shape))
-
-
 class _Way:
-    """One way of stepping a batch: ``run`` times ``steps`` batch steps from the standing
+    """One way of stepping N robots: ``run`` times ``steps`` batch steps from the standing
     pose, new servo targets set (untimed) before each."""
 
-    def __init__(self, name: str, threads: int, batch: HuskySimBatch, substeps: int) -> None:
-        self.name, self.threads, self.batch, self.substeps = name, threads, batch, substeps
-        batch.reset()
-        self.stand = batch.read().joint_positions
+    def __init__(self, name: str, threads: int, model: mujoco.MjModel, n: int,
+                 substeps: int) -> None:
+        self.name, self.threads, self.n, self.substeps = name, threads, n, substeps
+        self.sims = [HuskySim(copy.copy(model)) for _ in range(n)]
+        self.servos = self.sims[0]._servos
+        self.stand = self.sims[0].model.key_qpos[self.sims[0].keyframe_id][7:].copy()
 
     def reset(self) -> None:
-        self.batch.reset()
-        self.batch.step(20)  # settle onto the feet (and start a pool's threads)
+        for s in self.sims:
+            s.reset()
+            s.step(20)  # settle onto the feet
 
     def set_targets(self, q: np.ndarray) -> None:
-        self.batch.set_joint_targets(q)
+        for s, row in zip(self.sims, q):
+            s.data.ctrl[self.servos] = row
 
     def step(self) -> None:
-        self.batch.step(self.substeps)
+        for s in self.sims:
+            mujoco.mj_step(s.model, s.data, nstep=self.substeps)
+
+    def close(self) -> None:
+        pass
 
     def run(self, steps: int, seed: int) -> float:
         """Mean time of one batch step, s."""
-        targets = _targets(self.stand, steps, seed)
+        rng = np.random.default_rng(seed)
+        targets = self.stand + rng.uniform(-_TARGET_SPREAD_RAD, _TARGET_SPREAD_RAD,
+                                           (steps, self.n, 12))
         self.reset()
         total = 0.0
         for q in targets:
@@ -81,25 +89,75 @@ class _Way:
 class _Single(_Way):
     """One robot, one mj_step call per batch step: the reference per-step cost."""
 
+    def __init__(self, model: mujoco.MjModel, substeps: int) -> None:
+        super().__init__("single", 1, model, 1, substeps)
+
+
+class _PyThreads(_Way):
+    """Persistent Python threads around mj_step, a contiguous chunk of robots each."""
+
+    def __init__(self, threads: int, model: mujoco.MjModel, n: int, substeps: int) -> None:
+        super().__init__("py-threads", threads, model, n, substeps)
+        bounds = [n * i // threads for i in range(threads + 1)]
+        self.chunks = [self.sims[a:b] for a, b in zip(bounds, bounds[1:])]
+        self.jobs = [queue.SimpleQueue() for _ in self.chunks[1:]]
+        self.done: queue.SimpleQueue = queue.SimpleQueue()
+        self.workers = [threading.Thread(target=self._work, args=(chunk, jobs), daemon=True)
+                        for chunk, jobs in zip(self.chunks[1:], self.jobs)]
+        for w in self.workers:
+            w.start()
+
+    def _work(self, chunk: list[HuskySim], jobs: queue.SimpleQueue) -> None:
+        while jobs.get():
+            for s in chunk:
+                mujoco.mj_step(s.model, s.data, nstep=self.substeps)
+            self.done.put(True)
+
     def step(self) -> None:
-        s = self.batch.robots[0]
-        mujoco.mj_step(s.model, s.data, nstep=self.substeps)
+        for jobs in self.jobs:
+            jobs.put(True)
+        for s in self.chunks[0]:
+            mujoco.mj_step(s.model, s.data, nstep=self.substeps)
+        for _ in self.jobs:
+            self.done.get()
+
+    def close(self) -> None:
+        for jobs in self.jobs:
+            jobs.put(False)
+
+
+class _SimBatch(_Way):
+    """HuskySimBatch: MuJoCo's batch on the robots' models, as the envs step them."""
+
+    def __init__(self, threads: int, model: mujoco.MjModel, n: int, substeps: int) -> None:
+        super().__init__("sim-batch", threads, model, 1, substeps)
+        self.n = n
+        self.batch = HuskySimBatch(model, n, threads=threads)
+
+    def reset(self) -> None:
+        self.batch.reset()
+        self.batch.step(20)
+
+    def set_targets(self, q: np.ndarray) -> None:
+        self.batch.set_joint_targets(q)
+
+    def step(self) -> None:
+        self.batch.step(self.substeps)
 
 
 class _Rollout(_Way):
     """mujoco.rollout on the per-robot models, the MjData state copied in and out."""
 
-    def __init__(self, threads: int, batch: HuskySimBatch, substeps: int) -> None:
-        super().__init__("rollout", threads, batch, substeps)
+    def __init__(self, threads: int, model: mujoco.MjModel, n: int, substeps: int) -> None:
+        super().__init__("rollout", threads, model, n, substeps)
         nthread = 0 if threads == 1 else threads
         self.rollout = mujoco.rollout.Rollout(nthread=nthread)
-        self.models = [s.model for s in batch.robots]
-        self.datas = [s.data for s in batch.robots]
+        self.models = [s.model for s in self.sims]
+        self.datas = [s.data for s in self.sims]
         m = self.models[0]
         self.work = [mujoco.MjData(m) for _ in range(max(1, nthread))]
         self.full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self.user = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        n = batch.n
         self.state0 = np.empty((n, mujoco.mj_stateSize(m, self.full)))
         self.warm = np.empty((n, m.nv))
         self.control = np.empty((n, substeps, mujoco.mj_stateSize(m, self.user)))
@@ -120,44 +178,27 @@ class _Rollout(_Way):
             mujoco.mj_setState(m, d, self.state[k, -1], self.full)
 
 
-class _MujocoBatch(_Way):
-    """mujoco.batch.Batch, persistent (an MjData per robot), on the per-robot models."""
-
-    def __init__(self, threads: int, batch: HuskySimBatch, substeps: int) -> None:
-        super().__init__("mujoco.batch", threads, batch, substeps)
-        self.mb = mujoco.batch.Batch(batch.robots[0].model, batch.n, nthread=threads,
-                                     persistent=True)
-        self.mb.set_models([s.model for s in batch.robots])
-        self.ctrl = self.mb.bind("ctrl")
-
-    def reset(self) -> None:
-        self.mb.reset(keyframe=self.batch.robots[0].keyframe_id)
-        self.mb.step(nstep=20)
-
-    def set_targets(self, q: np.ndarray) -> None:
-        self.ctrl[:, self.batch._servo_index] = q
-
-    def step(self) -> None:
-        self.mb.step(nstep=self.substeps)
-
-
-def _ways(model: mujoco.MjModel, n: int, substeps: int, mujoco_batch: bool) -> list[_Way]:
-    ways: list[_Way] = [_Single("single", 1, HuskySimBatch(model, 1), substeps)]
-    ways += [_Way("loop", 1, HuskySimBatch(model, n), substeps),
-             _Way("pool", 2, HuskySimBatch(model, n, threads=2), substeps)]
-    ways += [_Rollout(t, HuskySimBatch(model, n), substeps) for t in (1, 2)]
-    if mujoco_batch:
-        ways += [_MujocoBatch(t, HuskySimBatch(model, n), substeps) for t in (1, 2)]
+def _ways(model: mujoco.MjModel, n: int, substeps: int) -> list[_Way]:
+    ways: list[_Way] = [_Single(model, substeps), _Way("loop", 1, model, n, substeps),
+                        _PyThreads(2, model, n, substeps)]
+    ways += [_SimBatch(t, model, n, substeps) for t in (1, 2)]
+    ways += [_Rollout(t, model, n, substeps) for t in (1, 2)]
     return ways
 
 
-def read_s(batch: HuskySimBatch, reads: int, repeats: int) -> tuple[float, float]:
-    """Median time of one ``read()`` and of the individual getters for every robot."""
+def read_s(model: mujoco.MjModel, n: int, reads: int, repeats: int) -> tuple[float, float]:
+    """Median time of one ``HuskySimBatch.read()`` of n robots and of the individual getters
+    of n lone robots."""
+    batch = HuskySimBatch(model, n)
     batch.reset()
     batch.step(50)
+    sims = [HuskySim(copy.copy(model)) for _ in range(n)]
+    for s in sims:
+        s.reset()
+        s.step(50)
 
     def getters() -> None:
-        for s in batch.robots:
+        for s in sims:
             s.scan_contacts(), s.foot_velocities_world(), s.trunk_rpy(), s.trunk_position()
             s.trunk_angvel_body(), s.trunk_linvel_body(), s.gravity_body(), s.thrust()
             s.joint_positions(), s.joint_velocities(), s.foot_positions_world()
@@ -180,7 +221,6 @@ def main() -> None:
     parser.add_argument("--substeps", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="*", default=[1, 16, 64, 256],
                         help="robot counts to step (none: only the read table)")
-    parser.add_argument("--skip-mujoco-batch", action="store_true")
     args = parser.parse_args()
     model = build_model(scene="beam")
     sub, reps = args.substeps, args.repeats
@@ -191,7 +231,7 @@ def main() -> None:
         print(f"{'N':>4} {'way':<13} {'threads':>7} {'batch step ms':>13} {'us/robot':>9} "
               f"{'ratio':>6}")
     for n in args.sizes:
-        ways = _ways(model, n, sub, not args.skip_mujoco_batch)
+        ways = _ways(model, n, sub)
         single_steps = max(10, int(_MIN_REPEAT_S / (sub * _STEP_GUESS_S)))
         steps = max(5, int(_MIN_REPEAT_S / (n * sub * _STEP_GUESS_S)))
         times: dict[int, list[float]] = {i: [] for i in range(len(ways))}
@@ -209,13 +249,11 @@ def main() -> None:
             print(f"{n:>4} {way.name:<13} {way.threads:>7} {t * 1e3:>13.3f} "
                   f"{t / n * 1e6:>9.1f} {statistics.median(ratios[i]):>6.2f}")
         for way in ways:
-            way.batch.close()
+            way.close()
     print(f"\nread(): median of {reps}; getters: HuskySim's individual getters, robot by robot")
     print(f"{'N':>4} {'read() us/robot':>16} {'getters us/robot':>17}")
     for n in (1, 64):
-        batch = HuskySimBatch(model, n)
-        reads = max(20, 2000 // n)
-        r, g = read_s(batch, reads, reps)
+        r, g = read_s(model, n, max(20, 2000 // n), reps)
         print(f"{n:>4} {r / n * 1e6:>16.1f} {g / n * 1e6:>17.1f}")
 
 

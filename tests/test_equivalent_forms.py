@@ -177,24 +177,36 @@ def test_observation_clip_is_np_clip(on_path: bool) -> None:
 # -- sim adapter -------------------------------------------------------------------------------
 
 def _contacts_vectorised(sim: HuskySim):
-    """foot_contact_forces and trunk_touches_scene as first written, with numpy."""
-    normal, tangential = np.zeros(4), np.zeros((4, 3))
+    """foot_contact_forces and trunk_touches_scene with numpy: each contact's tangential force
+    as the foot receives it (negated where the foot is the contact's second geom), summed per
+    foot geom, then over a leg's geoms."""
+    normal_g, tangential_g = np.zeros(sim.model.ngeom), np.zeros((sim.model.ngeom, 3))
     d = sim.data
     ncon = d.ncon
     touches = False
     if ncon:
         geoms = d.contact.geom[:ncon]
-        foot = np.maximum(sim._foot_of_geom[geoms[:, 0]], sim._foot_of_geom[geoms[:, 1]])
+        second = sim._foot_of_geom[geoms[:, 0]] < 0
+        foot_geom = np.where(second, geoms[:, 1], geoms[:, 0])
         scene = ~sim._robot_geom[geoms].all(axis=1)
         touches = bool((sim._trunk_geom[geoms].any(axis=1) & scene).any())
-        keep = np.flatnonzero((foot >= 0) & scene & (d.contact.efc_address[:ncon] >= 0))
+        keep = np.flatnonzero((sim._foot_of_geom[foot_geom] >= 0) & scene
+                              & (d.contact.efc_address[:ncon] >= 0))
         if keep.size:
             adr = d.contact.efc_address[keep]
             f = d.efc_force[adr[:, None] + np.arange(3)]
             frame = d.contact.frame[keep].reshape(-1, 3, 3)
             t_world = f[:, 1:2] * frame[:, 1] + f[:, 2:3] * frame[:, 2]
-            np.add.at(normal, foot[keep], f[:, 0])
-            np.add.at(tangential, foot[keep], t_world)
+            t_world[second[keep]] *= -1.0
+            np.add.at(normal_g, foot_geom[keep], f[:, 0])
+            np.add.at(tangential_g, foot_geom[keep], t_world)
+    normal, tangential = np.zeros(4), np.zeros((4, 3))
+    for leg, leg_geoms in enumerate(sim._leg_foot_geoms):
+        normal[leg] = normal_g[leg_geoms[0]]
+        tangential[leg] = tangential_g[leg_geoms[0]]
+        for g in leg_geoms[1:]:
+            normal[leg] += normal_g[g]
+            tangential[leg] += tangential_g[g]
     return normal, np.linalg.norm(tangential, axis=1), touches
 
 

@@ -152,18 +152,16 @@ class HuskyBatch:
         cfg = self.config
         robots = np.flatnonzero(mask)
         self._randomise(mask)
-        for i in robots:
-            self._mu[i] = self.sim.robots[i].friction_coefficient()
+        self._mu[robots] = self.sim.friction_coefficient(robots)
         self.sim.reset(mask)
         noise = cfg.reset_noise_scale
         rest = self.pipeline.reset(mask)
+        # The keyframe stands under the hips; another stance width stands at the gait's rest.
+        start = self.sim.joint_positions() if cfg.stance_width is None else rest
         q, qd = np.zeros((self.n, 12)), np.zeros((self.n, 12))
         for i in robots:
             rng = self.rngs[i]
-            # The keyframe stands under the hips; another stance width stands at the gait's rest.
-            start = (self.sim.robots[i].joint_positions() if cfg.stance_width is None
-                     else rest[i])
-            q[i] = start + rng.uniform(-noise, noise, 12)
+            q[i] = start[i] + rng.uniform(-noise, noise, 12)
             qd[i] = rng.uniform(-noise, noise, 12)
         self.sim.set_joint_state(q, qd, mask)
         self.sim.set_joint_targets(rest, mask)

@@ -15,6 +15,7 @@ from gymnasium import spaces
 from husky_gym.envs.batch import HuskyBatch
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.signals import FAILURES, REWARD_TERMS
+from husky_gym.sim.adapter import HuskySim
 from husky_gym.sim.render import display_available
 
 _ONE = np.ones(1, dtype=bool)
@@ -47,7 +48,6 @@ class HuskyEnv(gym.Env):
         self.cone_params = self.batch.cone_params
         self.max_thrust = self.batch.max_thrust
         self.mpc = self.batch.controller if cfg.base_thrust == "mpc" else None
-        self.sim = self.batch.sim.robots[0]  # robot 0's named adapter (rendering, tests)
         self.layout = self.batch.layout
         self.on_path = self.batch.on_path
         self.observation_structure = dict(self.layout.structure)
@@ -89,21 +89,28 @@ class HuskyEnv(gym.Env):
                                  "(DISPLAY or WAYLAND_DISPLAY); none is set. Use "
                                  "render_mode='rgb_array' for frames or videos.")
         self.metadata = {**self.metadata, "render_modes": modes}
-        sim = self.batch.sim.robots[0]
+        sim = self.batch.sim.robot(0)
         cameras = sim.camera_names()
         if cfg.camera_name is not None and cfg.camera_name not in cameras:
             raise ValueError(f"camera_name must be one of {cameras} or None (MuJoCo's free "
                              f"camera), got {cfg.camera_name!r}")
         sim.ensure_offscreen_size(cfg.width, cfg.height)
 
+    @property
+    def sim(self) -> HuskySim:
+        """The robot's named adapter, its MjData a copy of the simulation's now (reads,
+        rendering; writes to it do not reach the simulation)."""
+        return self.batch.sim.robot(0)
+
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
+        sim = self.sim  # the frame shows the state now
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
-            self._renderer = MujocoRenderer(self.sim.model, self.sim.data,
+            self._renderer = MujocoRenderer(sim.model, sim.data,
                                             width=self.config.width, height=self.config.height,
                                             camera_name=self.config.camera_name)
         return self._renderer.render(self.render_mode)

@@ -69,7 +69,7 @@ class HuskyVectorEnv(gym.vector.VectorEnv):
                              f"'rgb_array', 'depth_array' or None, got {cfg.render_mode!r}")
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self.batch = HuskyBatch(cfg, self.num_envs, self._rngs, threads=self.threads)
-        self.batch.sim.robots[0].ensure_offscreen_size(cfg.width, cfg.height)
+        self.batch.sim.robot(0).ensure_offscreen_size(cfg.width, cfg.height)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.batch.dt))}
         layout = self.batch.layout
         self.observation_structure = dict(layout.structure)
@@ -148,10 +148,10 @@ class HuskyVectorEnv(gym.vector.VectorEnv):
             gym.logger.warn("render() called without a render_mode; pass render_mode to "
                             "make_vec()")
             return None
+        sim = self.batch.sim.robot(0)  # the frame shows the state now
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
-            sim = self.batch.sim.robots[0]
             self._renderer = MujocoRenderer(sim.model, sim.data, width=self.config.width,
                                             height=self.config.height,
                                             camera_name=self.config.camera_name)

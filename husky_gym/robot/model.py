@@ -102,7 +102,8 @@ def _add_foot(shank: mujoco.MjsBody, leg_name: str, leg: LegParams, foot: FootPa
         # The shank is not vertical when standing; turn the cross so its sole is level then.
         _, hs, knee = leg.stance_joint_angles_rad
         level = [math.cos(-(hs + knee) / 2), 0.0, math.sin(-(hs + knee) / 2), 0.0]
-        for suffix, size in (("", [length, thick, thick]), ("_y", [thick, length, thick])):
+        for suffix, size in zip(names.FOOT_GEOM_SUFFIXES,
+                                ([length, thick, thick], [thick, length, thick])):
             shank.add_geom(name=names.foot_geom(leg_name) + suffix,
                            type=mujoco.mjtGeom.mjGEOM_BOX, size=size, quat=level,
                            mass=leg.foot_mass_kg / 2, **common)
@@ -225,6 +226,38 @@ def _add_robot(spec: mujoco.MjSpec, robot: RobotParams, scene: SceneParams) -> N
                     objtype=body, objname=names.TRUNK_BODY)
     spec.add_sensor(name=names.SENSOR_COM_VELOCITY, type=sensor.mjSENS_SUBTREELINVEL,
                     objtype=body, objname=names.TRUNK_BODY)
+    _add_contact_sensors(spec, robot)
+
+
+# Contact sensor data fields (mjtConDataField bits), as HuskySimBatch.read() unpacks each slot:
+# found (the number of matching contacts, also beyond the slots), force in the contact frame
+# (normal, tangent 1, tangent 2), the frame's normal and first tangent, world frame. The
+# sensor turns each contact's frame and force to point from the named geom or body outwards.
+CONTACT_DATA = ("found", "force", "normal", "tangent")
+CONTACT_SLOT_SIZE = 10
+_CONTACT_DATA_BITS = 1 | 2 | 32 | 64
+# Slots per foot geom: the most contacts MuJoCo makes between it and the scene's two geoms
+# (sphere: one per geom; box: four against the plane, eight against the beam's box).
+FOOT_CONTACT_SLOTS = {"point": 4, "cross": 12}
+
+
+def _add_contact_sensors(spec: mujoco.MjSpec, robot: RobotParams) -> None:
+    """One contact sensor per foot geom against the scene (every world-body geom), in leg
+    order, and one each for the trunk and the propulsion unit (found only)."""
+    geom, body = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_BODY
+    slots = FOOT_CONTACT_SLOTS[robot.foot.kind]
+    for leg in names.LEGS:
+        for suffix in names.FOOT_GEOM_SUFFIXES[:1 if robot.foot.kind == "point" else 2]:
+            foot = names.foot_geom(leg) + suffix
+            s = spec.add_sensor(name=names.foot_contact_sensor(foot),
+                                type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=geom,
+                                objname=foot, reftype=body, refname="world")
+            s.intprm[:3] = [_CONTACT_DATA_BITS, 0, slots]  # data, reduce: none, slots
+    for name, part in ((names.SENSOR_TRUNK_CONTACT, names.TRUNK_BODY),
+                       (names.SENSOR_PROPULSION_CONTACT, names.PROPULSION_BODY)):
+        s = spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=body,
+                            objname=part, reftype=body, refname="world")
+        s.intprm[:3] = [1, 0, 1]  # found only
 
 
 def standing_qpos(robot: RobotParams, scene: SceneParams) -> np.ndarray:

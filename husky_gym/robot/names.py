@@ -59,6 +59,11 @@ def foot_velocity_sensor(leg: str) -> str:
     return f"{leg}_foot_linvel"
 
 
+def foot_contact_sensor(geom: str) -> str:
+    """The contact sensor of one foot geom (point feet have one per leg, cross feet two)."""
+    return f"{geom}_contact"
+
+
 JOINTS: tuple[str, ...] = tuple(joint(leg, k) for leg in LEGS for k in JOINT_KINDS)
 SERVOS: tuple[str, ...] = tuple(servo(leg, k) for leg in LEGS for k in JOINT_KINDS)
 THRUSTERS: tuple[str, ...] = tuple(thruster(leg) for leg in LEGS)
@@ -70,3 +75,8 @@ SENSOR_ACCELEROMETER = "imu_accel"
 SENSOR_VELOCIMETER = "imu_vel"
 SENSOR_COM_POSITION = "com_pos"  # subtree centre of mass of the trunk (the whole robot)
 SENSOR_COM_VELOCITY = "com_linvel"
+# Contacts of the trunk and of the propulsion unit with the scene (a fall).
+SENSOR_TRUNK_CONTACT = "trunk_contact"
+SENSOR_PROPULSION_CONTACT = "propulsion_unit_contact"
+# Suffixes of a leg's foot geoms: a point foot has the first only, a cross foot both bars.
+FOOT_GEOM_SUFFIXES = ("", "_y")

@@ -65,11 +65,13 @@ class HuskySim:
         self.imu_site = _id(model, obj.mjOBJ_SITE, names.IMU_SITE)
         # Which leg each geom is a foot of (-1 for none); cross feet have two geoms per leg.
         self._foot_of_geom = np.full(model.ngeom, -1, dtype=int)
+        leg_geoms: list[tuple[int, ...]] = []
         for leg_index, leg in enumerate(names.LEGS):
-            for suffix in ("", "_y"):
-                g = mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.foot_geom(leg) + suffix)
-                if g >= 0:
-                    self._foot_of_geom[g] = leg_index
+            ids = [mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.foot_geom(leg) + suffix)
+                   for suffix in names.FOOT_GEOM_SUFFIXES]
+            leg_geoms.append(tuple(g for g in ids if g >= 0))
+            self._foot_of_geom[list(leg_geoms[-1])] = leg_index
+        self._leg_foot_geoms = tuple(leg_geoms)  # each leg's foot geoms, in suffix order
         self._robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
         body_ids = {self.trunk_id, _id(model, obj.mjOBJ_BODY, names.PROPULSION_BODY)}
         self._trunk_geom = np.isin(model.geom_bodyid, list(body_ids))
@@ -284,11 +286,17 @@ class HuskySim:
         return np.array(normal), np.array(tangential), touches
 
     def contact_sums(self) -> tuple[list[float], list[float], bool]:
-        """``scan_contacts()`` as plain lists, for callers that stack many robots' sums."""
+        """``scan_contacts()`` as plain lists, for callers that stack many robots' sums.
+
+        Each contact's force is taken as the foot receives it (MuJoCo's frame points from
+        geom 0 to geom 1: with the foot as geom 1 its tangential part changes sign, as the
+        model's contact sensors give it). Sums run per foot geom in contact order from 0.0,
+        then over a leg's geoms in name order (``names.FOOT_GEOM_SUFFIXES``): the order
+        ``HuskySimBatch.read()`` adds the sensors' slots in.
+        """
         d = self.data
         ncon = d.ncon
-        normal = [0.0, 0.0, 0.0, 0.0]
-        tx, ty, tz = [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
+        sums: dict[int, list[float]] = {}  # foot geom -> [normal, tx, ty, tz]
         touches = False
         if ncon:
             con = d.contact
@@ -301,19 +309,31 @@ class HuskySim:
                     continue  # self-contact
                 if trunk[g0] or trunk[g1]:
                     touches = True
-                foot = max(foot_of[g0], foot_of[g1])
-                if foot >= 0 and adr >= 0:
+                foot_geom = g0 if foot_of[g0] >= 0 else g1
+                if foot_of[foot_geom] >= 0 and adr >= 0:
                     if efc is None:  # one conversion each, and only with a foot in contact
                         efc, frames = d.efc_force.tolist(), con.frame[:ncon].tolist()
                     # Elliptic cones: the contact's first efc rows are its force in the contact
                     # frame (normal, tangent 1, tangent 2); frame rows 2 and 3 are the tangents.
                     fn, f1, f2 = efc[adr:adr + 3]
                     _, _, _, a0, a1, a2, b0, b1, b2 = frames[i]
-                    normal[foot] += fn
-                    tx[foot] += f1 * a0 + f2 * b0
-                    ty[foot] += f1 * a1 + f2 * b1
-                    tz[foot] += f1 * a2 + f2 * b2
-        tangential = [math.sqrt(x * x + y * y + z * z) for x, y, z in zip(tx, ty, tz)]
+                    tx, ty, tz = f1 * a0 + f2 * b0, f1 * a1 + f2 * b1, f1 * a2 + f2 * b2
+                    if foot_geom == g1:
+                        tx, ty, tz = -tx, -ty, -tz
+                    acc = sums.setdefault(foot_geom, [0.0, 0.0, 0.0, 0.0])
+                    acc[0] += fn
+                    acc[1] += tx
+                    acc[2] += ty
+                    acc[3] += tz
+        normal, tangential = [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
+        for leg, geoms in enumerate(self._leg_foot_geoms):
+            total = None
+            for g in geoms:
+                acc = sums.get(g, [0.0, 0.0, 0.0, 0.0])
+                total = acc if total is None else [a + b for a, b in zip(total, acc)]
+            normal[leg] = total[0]
+            tangential[leg] = math.sqrt(total[1] * total[1] + total[2] * total[2]
+                                        + total[3] * total[3])
         return normal, tangential, touches
 
     def self_contact_count(self) -> int:

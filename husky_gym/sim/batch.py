@@ -1,10 +1,13 @@
 """``HuskySimBatch``: N Husky robots of one model in one process, stepped and read together.
 
-Each robot has its own MjModel copy (domain randomisation changes model fields per robot) and
-its own MjData, wrapped in a ``HuskySim``, which stays the per-robot named accessor; the batch
-gathers their values into (N, ...) arrays and scatters (N, ...) writes to them. Robot k of a
-batch computes exactly what a lone ``HuskySim`` on a copy of the model computes from the same
-inputs, to the bit, whatever N and the thread count.
+The robots run in one ``mujoco.batch.Batch`` (persistent: one MjData per robot, stepped on C
+threads): every state field is one (N, ...) array of the batch's state rows and every derived
+field one (N, ...) array it fills after each call, so reads and writes are numpy operations on
+whole arrays, with no Python per robot. Each robot has its own MjModel copy (domain
+randomisation changes model fields per robot), held by a ``HuskySim`` that stays the per-robot
+named accessor: ``robot(k)`` copies robot k's MjData into it first. Robot k of a batch computes
+exactly what a lone ``HuskySim`` on a copy of the model computes from the same inputs, to the
+bit, whatever N and the thread count.
 
 Shapes follow the project's conventions: leading axis N (robots), feet (N, 4, ...) in the order
 FR, FL, BR, BL, joints (N, 12) leg-major (HF, HS, knee per leg), thrust (N, 4). Frames as in
@@ -14,16 +17,15 @@ FR, FL, BR, BL, joints (N, 12) leg-major (HF, HS, knee per leg), thrust (N, 4). 
 from __future__ import annotations
 
 import copy
-import queue
-import threading
-import weakref
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
+import mujoco.batch
 import numpy as np
 
 from husky_gym.robot import names
+from husky_gym.robot.model import CONTACT_SLOT_SIZE
 from husky_gym.sim.adapter import HuskySim, rpy_of
 
 
@@ -53,67 +55,6 @@ class SimReading:
     diverged: np.ndarray  # (N,) bool: state not finite, or MuJoCo flagged an unstable step
 
 
-# Robots from which read() sums contacts all at once in numpy (a fixed cost of a few numpy
-# calls) rather than robot by robot in Python.
-_VECTOR_CONTACTS_MIN = 12
-
-
-def _step_chunk(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], nstep: int) -> None:
-    step = mujoco.mj_step
-    for m, d in chunk:
-        step(m, d, nstep=nstep)
-
-
-def _worker(chunk: list[tuple[mujoco.MjModel, mujoco.MjData]], jobs: queue.SimpleQueue,
-            done: queue.SimpleQueue) -> None:
-    while True:
-        nstep = jobs.get()
-        if nstep is None:
-            return
-        try:
-            _step_chunk(chunk, nstep)
-        except BaseException as error:  # handed to the caller's thread, which raises it
-            done.put(error)
-        else:
-            done.put(None)
-
-
-class _StepPool:
-    """Persistent threads, each stepping a fixed contiguous chunk of the robots; the calling
-    thread steps the first chunk. mj_step releases the GIL, so the chunks run in parallel."""
-
-    def __init__(self, chunks: list[list[tuple[mujoco.MjModel, mujoco.MjData]]]) -> None:
-        self._own = chunks[0]
-        self._jobs = [queue.SimpleQueue() for _ in chunks[1:]]
-        self._done: queue.SimpleQueue = queue.SimpleQueue()
-        self._threads = [threading.Thread(target=_worker, args=(chunk, jobs, self._done),
-                                          name="husky-sim-step", daemon=True)
-                         for chunk, jobs in zip(chunks[1:], self._jobs)]
-        for t in self._threads:
-            t.start()
-
-    def run(self, nstep: int) -> None:
-        for jobs in self._jobs:
-            jobs.put(nstep)
-        error: BaseException | None = None
-        try:
-            _step_chunk(self._own, nstep)
-        except BaseException as e:
-            error = e
-        for _ in self._jobs:  # wait for every chunk, also after an error, before returning
-            result = self._done.get()
-            if error is None:
-                error = result
-        if error is not None:
-            raise error
-
-    def close(self) -> None:
-        for jobs in self._jobs:
-            jobs.put(None)
-        for t in self._threads:
-            t.join()
-
-
 def _index(idx: np.ndarray) -> slice | np.ndarray:
     """A slice where the ids are consecutive (views, cheaper to index), else the ids."""
     idx = np.asarray(idx)
@@ -122,15 +63,27 @@ def _index(idx: np.ndarray) -> slice | np.ndarray:
     return idx
 
 
+def _sensor_span(model: mujoco.MjModel, sensor_names: list[str]) -> tuple[int, int]:
+    """(start, end) of the named sensors' data, which must lie back to back in this order."""
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in sensor_names]
+    if min(ids) < 0:
+        missing = [n for n, i in zip(sensor_names, ids) if i < 0]
+        raise ValueError(f"the model lacks the sensors {missing}")
+    adr, dim = model.sensor_adr[ids], model.sensor_dim[ids]
+    if not np.array_equal(adr[1:], adr[:-1] + dim[:-1]):
+        raise ValueError(f"the model's sensors {sensor_names} are not one block in this order")
+    return int(adr[0]), int(adr[-1] + dim[-1])
+
+
 class HuskySimBatch:
-    """N Husky robots of one model: per-robot models and data, stepped on ``threads`` threads.
+    """N Husky robots of one model: per-robot models, stepped together on ``threads`` threads.
 
     ``model`` is the template: each robot runs on its own copy, the template is not changed.
-    ``robots[k]`` is robot k's ``HuskySim`` (rendering, single-robot reads). ``threads=1``
-    steps the robots in a loop on the calling thread and starts no thread; ``threads > 1``
-    starts ``threads - 1`` persistent workers at the first step (``close()`` stops them).
-    Threads pay off only with idle cores; ``benchmarks/physics_threads.py`` measures them
-    against the loop and against ``mujoco.rollout``. Writes take (N, ...) arrays; operations
+    ``robot(k)`` is robot k's ``HuskySim`` (named reads, rendering) with its data copied from
+    the batch at the call; writes to that data do not reach the batch. ``threads=1`` steps the
+    robots on the calling thread; more threads run robots in parallel in C (MuJoCo's batch
+    pool, ``close()`` stops it). Threads pay off only with idle cores;
+    ``benchmarks/physics_threads.py`` measures them. Writes take (N, ...) arrays; operations
     with a ``mask`` ((N,) bool, None for all) touch only the robots where it is True and leave
     the others bit-for-bit unchanged. ``read()`` changes no state.
     """
@@ -143,69 +96,76 @@ class HuskySimBatch:
             raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
         self.n = int(n)
         self.threads = int(threads)
-        self.robots: tuple[HuskySim, ...] = tuple(HuskySim(copy.copy(model))
-                                                  for _ in range(self.n))
-        self._setup()
+        self._sims: tuple[HuskySim, ...] = tuple(HuskySim(copy.copy(model))
+                                                 for _ in range(self.n))
+        self._setup(None)
 
-    # -- set-up, also after unpickling: ids, cached views of each MjData, scratch rows
-    def _setup(self) -> None:
-        first = self.robots[0]
+    # -- set-up, also after unpickling: the MuJoCo batch, its bound fields, ids
+    def _setup(self, state: np.ndarray | None) -> None:
+        first = self._sims[0]
         model = first.model
-        self._pool: _StepPool | None = None
-        self._finalizer: weakref.finalize | None = None
-        self._pairs = [(s.model, s.data) for s in self.robots]
+        actuators = np.concatenate([first._servos, first._thrusters])
+        if sorted(actuators.tolist()) != list(range(model.nu)):
+            raise ValueError("the model's actuators are not the 12 servos and 4 EDFs")
+        batch = mujoco.batch.Batch(model, self.n, nthread=min(self.threads, self.n),
+                                   persistent=True)
+        batch.set_models([s.model for s in self._sims])
+        self._batch = batch
+        # Live (N, ...) arrays: state fields are views of the batch's state rows (writes are the
+        # robots' inputs and state at the next call), derived fields are refilled by each call.
+        self._time, self._qpos, self._qvel, self._act = (
+            batch.bind(f) for f in ("time", "qpos", "qvel", "act"))
+        self._ctrl, self._xfrc = batch.bind("ctrl"), batch.bind("xfrc_applied")
+        self._xmat, self._force = batch.bind("xmat"), batch.bind("actuator_force")
+        self._sensordata = batch.bind("sensordata")
         self._trunk = first.trunk_id
         self._root_qpos, self._root_dof = first._root_qpos, first._root_dof
         self._joint_q_cols = _index(first._joint_qpos)
         self._joint_v_cols = _index(first._joint_dof)
-        self._thruster_cols, self._foot_cols = _index(first._thrusters), _index(first._foot_sites)
         self._servo_index = _index(first._servos)
         self._thruster_index = _index(first._thrusters)
         self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
         self._bad_warnings = _index(np.array(first._bad_warnings))
-        self._max_thrust = np.stack([s.max_thrust_n for s in self.robots])
-        self._sizes = (model.nq, model.nv, model.nu, model.nsite)
-        # The sensor block read() copies per robot (see husky_gym.robot.model): foot positions
-        # (12), foot velocities (12), CoM position (3) and velocity (3), world frame.
-        block = [names.foot_position_sensor(leg) for leg in names.LEGS]
-        block += [names.foot_velocity_sensor(leg) for leg in names.LEGS]
-        block += [names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY]
-        adr = [int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, b)])
-               for b in block]
-        lo = adr[0]
-        if adr != list(range(lo, lo + 3 * len(block), 3)):
-            raise ValueError("the model's read sensors are not one block of 3-vectors in order")
-        self._sensor_width = 3 * len(block)
-        self._read_spec = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
-                              | mujoco.mjtState.mjSTATE_QVEL | mujoco.mjtState.mjSTATE_ACT)
-        self._read_size = 1 + model.nq + model.nv + model.na
-        self._warning_count = first.data.warning.number.size
-        self._foot_of_geom, self._robot_geom = first._foot_of_geom, first._robot_geom
-        self._trunk_geom = first._trunk_geom
-        # Views into each MjData's fixed-size fields (their memory never moves): the
-        # per-robot loop does no attribute look-ups for them.
-        self._views = [(s.model, s.data, s, s.data.xmat[self._trunk], s.data.actuator_force,
-                        s.data.sensordata[lo:lo + self._sensor_width], s.data.warning.number)
-                       for s in self.robots]
-        actuators = np.concatenate([first._servos, first._thrusters])
-        if sorted(actuators.tolist()) != list(range(model.nu)):
-            raise ValueError("the model's actuators are not the 12 servos and 4 EDFs")
-        self._control_views = [(s.data.ctrl, s.data.xfrc_applied[self._trunk, :3])
-                               for s in self.robots]
+        self._max_thrust = np.stack([s.max_thrust_n for s in self._sims])
+        self._keyframe = first.keyframe_id
+        # The sensor blocks read() copies (see husky_gym.robot.model): foot positions (12),
+        # foot velocities (12), CoM position (3) and velocity (3), world frame; then the foot
+        # geoms' contact slots and the trunk's and propulsion unit's contact counts.
+        kinematic = [names.foot_position_sensor(leg) for leg in names.LEGS]
+        kinematic += [names.foot_velocity_sensor(leg) for leg in names.LEGS]
+        kinematic += [names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY]
+        self._kinematic = slice(*_sensor_span(model, kinematic))
+        foot_geoms = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+                      for geoms in first._leg_foot_geoms for g in geoms]
+        self._geoms_per_leg = len(foot_geoms) // len(names.LEGS)
+        contacts = [names.foot_contact_sensor(g) for g in foot_geoms]
+        self._contacts = slice(*_sensor_span(model, contacts))
+        self._slots = (self._contacts.stop - self._contacts.start) // (
+            len(foot_geoms) * CONTACT_SLOT_SIZE)
+        trunk = slice(*_sensor_span(model, [names.SENSOR_TRUNK_CONTACT,
+                                            names.SENSOR_PROPULSION_CONTACT]))
+        if trunk.stop - trunk.start != 2:
+            raise ValueError("the trunk contact sensors must give one count each")
+        self._trunk_contacts = trunk
+        if state is None:
+            batch.reset()
+        else:
+            batch.state[:] = state
+            batch.forward()
 
-    # -- pickling: threads do not pickle; the pool is rebuilt at the next step
+    # -- pickling: the models, the state rows; MuJoCo's batch is rebuilt
     def __getstate__(self) -> dict[str, Any]:
-        return {"n": self.n, "threads": self.threads, "robots": self.robots}
+        return {"n": self.n, "threads": self.threads, "_sims": self._sims,
+                "state": self._batch.state.copy()}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
+        rows = state.pop("state")
         self.__dict__.update(state)
-        self._setup()
+        self._setup(rows)
 
     def close(self) -> None:
-        """Stop the stepping threads (a later step starts them again)."""
-        if self._finalizer is not None:
-            self._finalizer()
-        self._pool = self._finalizer = None
+        """Nothing to release early: MuJoCo's batch pool threads sleep between calls (no CPU)
+        and end with the batch."""
 
     # -- checks at the public edge: one cheap vectorised test per call
     def _rows(self, name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -214,49 +174,53 @@ class HuskySimBatch:
             raise ValueError(f"{name} must have shape {(self.n, *shape)}, got {a.shape}")
         return a
 
-    def _selected(self, mask: Any) -> list[int]:
+    def _selected(self, mask: Any) -> np.ndarray | None:
+        """The robot ids of a mask, None for all."""
         if mask is None:
-            return list(range(self.n))
+            return None
         m = np.asarray(mask)
         if m.dtype != np.bool_ or m.shape != (self.n,):
             raise ValueError(f"mask must be a bool array of shape ({self.n},) or None, got "
                              f"{m.dtype} {m.shape}")
-        return np.flatnonzero(m).tolist()
+        return np.flatnonzero(m)
+
+    # -- per-robot access
+    def robot(self, k: int) -> HuskySim:
+        """Robot k's ``HuskySim``, its MjData a copy of the batch's at this call."""
+        sim = self._sims[k]
+        self._batch.get_data(k, sim.data)
+        sim.sensors_current = True
+        return sim
+
+    @property
+    def models(self) -> tuple[mujoco.MjModel, ...]:
+        """Each robot's MjModel (the batch runs on these; edit them through the setters)."""
+        return tuple(s.model for s in self._sims)
 
     # -- time and stepping
     @property
     def timestep(self) -> float:
         """Physics step, s (the same for every robot)."""
-        return self.robots[0].timestep
+        return self._sims[0].timestep
 
     def step(self, nstep: int = 1) -> None:
         """Advance every robot ``nstep`` physics steps."""
         if nstep < 1:
             raise ValueError(f"nstep must be >= 1, got {nstep!r}")
-        for s in self.robots:
-            s.sensors_current = True  # set before stepping: the step computes them
-        if self.threads == 1 or self.n == 1:
-            for m, d in self._pairs:
-                mujoco.mj_step(m, d, nstep=nstep)
-            return
-        if self._pool is None:
-            parts = min(self.threads, self.n)
-            bounds = [self.n * i // parts for i in range(parts + 1)]
-            self._pool = _StepPool([self._pairs[a:b] for a, b in zip(bounds, bounds[1:])])
-            self._finalizer = weakref.finalize(self, self._pool.close)
-        self._pool.run(nstep)
+        self._batch.step(nstep=nstep)
 
     def reset(self, mask: Any = None) -> None:
         """The masked robots back to the standing keyframe (pose, servo targets, zero thrust,
         no external force), forward dynamics computed."""
-        for k in self._selected(mask):
-            self.robots[k].reset()
+        ids = self._selected(mask)
+        if ids is None or ids.size:
+            self._batch.reset(ids, keyframe=self._keyframe)
 
     def forward(self, mask: Any = None) -> None:
         """mj_forward for the masked robots (after writing their state directly)."""
-        for k in self._selected(mask):
-            mujoco.mj_forward(*self._pairs[k])
-            self.robots[k].sensors_current = True
+        ids = self._selected(mask)
+        if ids is None or ids.size:
+            self._batch.forward(ids)
 
     def diverged(self) -> np.ndarray:
         """(N,) bool: the state is not finite or MuJoCo flagged an unstable step, as
@@ -264,185 +228,167 @@ class HuskySimBatch:
         return self.read().diverged
 
     # -- reading
-    def _read_sensor_block(self, sim: HuskySim, row: np.ndarray) -> None:
-        """The sensor block's values computed from the data's kinematics, as the getters do:
-        for a robot whose sensors do not match them (after mj_setConst)."""
-        row[0:12] = sim.foot_positions_world().ravel()
-        row[12:24] = sim.foot_velocities_world().ravel()
-        row[24:27] = sim.com_position()
-        row[27:30] = sim.com_velocity()
+    def _contact_sums(self, sensors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per leg (n, 4) normal and tangential force sums and (n,) trunk contact, from the
+        contact sensors' data (n, ...): what ``HuskySim.contact_sums`` computes from the
+        contacts, in the same order (per foot geom in slot order from 0.0, as bincount adds its
+        weights in order, then over the leg's geoms)."""
+        n, slots = len(sensors), self._slots
+        blk = sensors[:, self._contacts].reshape(n, -1, slots, CONTACT_SLOT_SIZE)
+        geoms = blk.shape[1]
+        found = blk[:, :, 0, 0]
+        if (found > slots).any():
+            raise RuntimeError(f"a foot geom has more than the {slots} scene contacts its "
+                               "contact sensor holds (husky_gym.robot.model."
+                               "FOOT_CONTACT_SLOTS)")
+        used = np.arange(slots) < found[..., None]
+        robot, geom, _ = np.nonzero(used)
+        c = blk[used].T  # the contacts' slots, (10, contacts), in robot, geom, slot order
+        fn, f1, f2, n0, n1, n2, a0, a1, a2 = c[1:]
+        # The second tangent is normal x first tangent, as MuJoCo builds the frame.
+        b0, b1, b2 = n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0
+        key, size = robot * geoms + geom, n * geoms
+        sums = [np.bincount(key, w, size).astype(np.float64, copy=False)
+                .reshape(n, len(names.LEGS), self._geoms_per_leg)
+                for w in (fn, f1 * a0 + f2 * b0, f1 * a1 + f2 * b1, f1 * a2 + f2 * b2)]
+        legs = []
+        for per_geom in sums:
+            leg = per_geom[:, :, 0]
+            for g in range(1, self._geoms_per_leg):
+                leg = leg + per_geom[:, :, g]
+            legs.append(leg)
+        normal, tx, ty, tz = legs
+        touches = sensors[:, self._trunk_contacts].sum(axis=1) > 0
+        return normal.copy(), np.sqrt(tx * tx + ty * ty + tz * tz), touches
 
-    def _contact_sums(self, n: int, contacts: list[tuple[int, Any, Any, Any, Any]]
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``HuskySim.contact_sums`` of every robot at once, from (robot, geom, efc_address,
-        frame, efc_force) of the robots with contacts. The same operations on the same values
-        in the same order: products per contact, sums per foot in contact order from 0.0
-        (bincount adds its weights in order), then the square root of the squared norm.
-        ``n``: the robots read (rows of the result)."""
-        normal, tangential = np.zeros((n, 4)), np.zeros((n, 4))
-        touches = np.zeros(n, dtype=bool)
-        if not contacts:
-            return normal, tangential, touches
-        robot_of, geoms, adrs, frames, forces = zip(*contacts)
-        counts = [len(a) for a in adrs]
-        owner = np.repeat(np.array(robot_of), counts)
-        geom = np.concatenate(geoms)
-        adr = np.concatenate(adrs)
-        offsets = np.cumsum([0] + [len(f) for f in forces[:-1]])
-        force = np.concatenate(forces)
-        scene = ~self._robot_geom[geom].all(axis=1)  # not a self-contact
-        touches[owner[scene & self._trunk_geom[geom].any(axis=1)]] = True
-        foot = self._foot_of_geom[geom].max(axis=1)
-        keep = scene & (foot >= 0) & (adr >= 0)
-        if not keep.any():
-            return normal, tangential, touches
-        at = (adr + np.repeat(offsets, counts))[keep]
-        frame = np.concatenate(frames)[keep]
-        fn, f1, f2 = force[at], force[at + 1], force[at + 2]
-        slot = owner[keep] * 4 + foot[keep]
-        size = 4 * n
-        normal = np.bincount(slot, fn, size).reshape(n, 4)
-        tx = np.bincount(slot, f1 * frame[:, 3] + f2 * frame[:, 6], size)
-        ty = np.bincount(slot, f1 * frame[:, 4] + f2 * frame[:, 7], size)
-        tz = np.bincount(slot, f1 * frame[:, 5] + f2 * frame[:, 8], size)
-        tangential = np.sqrt(tx * tx + ty * ty + tz * tz).reshape(n, 4)
-        return normal, tangential, touches
+    def joint_positions(self) -> np.ndarray:
+        """(N, 12) joint angles now, rad."""
+        return self._qpos[:, self._joint_q_cols].copy()
 
     def read(self, robots: np.ndarray | None = None) -> SimReading:
         """Everything the env reads per step, for every robot (or the robots of the index array
-        ``robots``, in its order: the reading's rows): one pass over the robots into fresh
-        (n, ...) buffers, the fields views or vectorised functions of them (equal, to the bit,
-        to ``HuskySim``'s getters). Foot and CoM positions and velocities come from the model's
-        sensors, which MuJoCo computes in the forward pass whose kinematics the getters read;
-        the contact sums run over the robots' contacts at once."""
-        get_state, spec = mujoco.mj_getState, self._read_spec
-        views = self._views if robots is None else [self._views[k] for k in robots]
-        n, nq = len(views), self._sizes[0]
-        state_all = np.empty((n, self._read_size))
-        xmat_all, force_all = np.empty((n, 9)), np.empty((n, self._sizes[2]))
-        sensor_all = np.empty((n, self._sensor_width))
-        warnings_all = np.empty((n, self._warning_count), dtype=np.int64)
-        contacts: list[Any] = []
-        append = contacts.append
-        vector = n >= _VECTOR_CONTACTS_MIN
-        for k, (m, d, sim, xmat, force, sensors, warnings) in enumerate(views):
-            get_state(m, d, state_all[k], spec)
-            xmat_all[k] = xmat
-            force_all[k] = force
-            warnings_all[k] = warnings
-            if sim.sensors_current:
-                sensor_all[k] = sensors
-            else:
-                self._read_sensor_block(sim, sensor_all[k])
-            if not vector:
-                append(sim.contact_sums())
-                continue
-            ncon = d.ncon
-            if ncon:
-                con = d.contact
-                append((k, con.geom[:ncon], con.efc_address[:ncon], con.frame[:ncon],
-                        d.efc_force))
-        if vector:
-            normal, tangential, touches = self._contact_sums(n, contacts)
+        ``robots``, in its order: the reading's rows), as fresh arrays equal, to the bit, to
+        ``HuskySim``'s getters. Foot and CoM positions and velocities and the contact forces
+        come from the model's sensors, which MuJoCo computes in the forward pass whose
+        kinematics the getters read."""
+        if robots is None:
+            def rows(a: np.ndarray) -> np.ndarray:
+                return a.copy()
         else:
-            normal_l, tangential_l, touches_l = zip(*contacts)
-            normal, tangential = np.array(normal_l), np.array(tangential_l)
-            touches = np.array(touches_l, dtype=bool)
-        a, dof = 1 + self._root_qpos, 1 + nq + self._root_dof
-        qpos_all = state_all[:, 1:1 + nq]
-        qvel_all = state_all[:, 1 + nq:1 + nq + self._sizes[1]]
+            robots = np.asarray(robots)
+
+            def rows(a: np.ndarray) -> np.ndarray:
+                return a[robots]
+        time, qpos, qvel, act = (rows(a) for a in (self._time, self._qpos, self._qvel,
+                                                    self._act))
+        trunk_mat = rows(self._xmat[:, self._trunk])
+        force = rows(self._force)
+        sensors = rows(self._sensordata)
+        warnings = rows(self._batch.warning[:, self._bad_warnings, 1])
+        n = len(time)
+        normal, tangential, touches = self._contact_sums(sensors)
+        a, dof = self._root_qpos, self._root_dof
         # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
-        rotation_t = xmat_all.reshape(n, 3, 3).transpose(0, 2, 1)
-        feet = sensor_all[:, :24].reshape(n, 2, 4, 3)
+        rotation_t = trunk_mat.reshape(n, 3, 3).transpose(0, 2, 1)
+        kinematic = sensors[:, self._kinematic]
+        feet = kinematic[:, :24].reshape(n, 2, 4, 3)
+        finite = (np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+                  & np.isfinite(act).all(axis=1))
         return SimReading(
-            time=state_all[:, 0],
-            trunk_position=state_all[:, a:a + 3],
-            trunk_rpy=np.array([rpy_of(*q) for q in state_all[:, a + 3:a + 7].tolist()]),
-            gravity_body=0.0 - xmat_all[:, 6:9],
-            angvel_body=state_all[:, dof + 3:dof + 6],
-            linvel_body=np.matmul(rotation_t, state_all[:, dof:dof + 3, None])[..., 0],
-            joint_positions=qpos_all[:, self._joint_q_cols],
-            joint_velocities=qvel_all[:, self._joint_v_cols],
-            joint_torques=force_all[:, self._servo_index],
-            thrust=force_all[:, self._thruster_cols],
+            time=time,
+            trunk_position=qpos[:, a:a + 3],
+            trunk_rpy=np.array([rpy_of(*q) for q in qpos[:, a + 3:a + 7].tolist()]),
+            gravity_body=0.0 - trunk_mat[:, 6:9],
+            angvel_body=qvel[:, dof + 3:dof + 6],
+            linvel_body=np.matmul(rotation_t, qvel[:, dof:dof + 3, None])[..., 0],
+            joint_positions=qpos[:, self._joint_q_cols],
+            joint_velocities=qvel[:, self._joint_v_cols],
+            joint_torques=force[:, self._servo_index],
+            thrust=force[:, self._thruster_index],
             foot_positions=feet[:, 0],
             foot_velocities=feet[:, 1],
             foot_normal=normal,
             foot_tangential=tangential,
             trunk_contact=touches,
-            com_position=sensor_all[:, 24:27],
-            com_velocity=sensor_all[:, 27:30],
-            diverged=(warnings_all[:, self._bad_warnings].any(axis=1)
-                      | ~np.isfinite(state_all[:, 1:]).all(axis=1)),
+            com_position=kinematic[:, 24:27],
+            com_velocity=kinematic[:, 27:30],
+            diverged=(warnings > 0).any(axis=1) | ~finite,
         )
 
     # -- writes, every robot
     def set_joint_targets(self, q: Any, mask: Any = None) -> None:
         """(N, 12) servo position targets, rad, of the masked robots (None: all); MuJoCo
         clamps them to the joint ranges."""
-        q, i = self._rows("q", q, (12,)), self._servo_index
-        for k in self._selected(mask):
-            self._pairs[k][1].ctrl[i] = q[k]
+        self._write(self._ctrl, self._servo_index, self._rows("q", q, (12,)), mask)
 
     def set_controls(self, q: Any, thrust_n: Any, force_world: Any) -> None:
         """Every robot's inputs for the next step at once: (N, 12) servo targets (rad), (N, 4)
         EDF commands (N) and (N, 3) trunk forces (N, world), as ``set_joint_targets``,
         ``set_thrust`` and ``apply_trunk_force`` would write them."""
-        ctrl = np.empty((self.n, self._sizes[2]))
-        ctrl[:, self._servo_index] = self._rows("q", q, (12,))
-        ctrl[:, self._thruster_index] = self._thrust_rows(thrust_n)
+        q = self._rows("q", q, (12,))
+        thrust = self._thrust_rows(thrust_n)
         f = self._rows("force_world", force_world, (3,))
-        for (ctrl_view, force_view), ctrl_row, f_row in zip(self._control_views, ctrl, f):
-            ctrl_view[:] = ctrl_row
-            force_view[:] = f_row
+        self._ctrl[:, self._servo_index] = q
+        self._ctrl[:, self._thruster_index] = thrust
+        self._xfrc[:, self._trunk, :3] = f
 
     def _thrust_rows(self, thrust_n: Any) -> np.ndarray:
         t = self._rows("thrust_n", thrust_n, (4,))
         return np.minimum(np.maximum(t, 0.0), self._max_thrust)
 
+    def _write(self, field: np.ndarray, cols: slice | np.ndarray, value: np.ndarray,
+               mask: Any) -> None:
+        """field[robots, cols] = value[robots] for the masked robots (None: all)."""
+        ids = self._selected(mask)
+        if ids is None:
+            field[:, cols] = value
+        else:
+            field[ids[:, None], np.arange(field.shape[1])[cols]] = value[ids]
+
     def set_thrust(self, thrust_n: Any, mask: Any = None) -> None:
         """(N, 4) commanded thrust per EDF, N, clipped to [0, max], of the masked robots
         (None: all); the lag acts on it."""
-        t = self._thrust_rows(thrust_n)
-        i = self._thruster_index
-        for k in self._selected(mask):
-            self._pairs[k][1].ctrl[i] = t[k]
+        self._write(self._ctrl, self._thruster_index, self._thrust_rows(thrust_n), mask)
 
     def set_thrust_state(self, thrust_n: Any, mask: Any = None) -> None:
         """(N, 4) lagged thrust itself (as if spooled up), N, of the masked robots."""
-        t, i = self._rows("thrust_n", thrust_n, (4,)), self._thrust_act_index
-        for k in self._selected(mask):
-            self._pairs[k][1].act[i] = t[k]
+        self._write(self._act, self._thrust_act_index, self._rows("thrust_n", thrust_n, (4,)),
+                    mask)
 
     def apply_trunk_force(self, force_world: Any) -> None:
         """(N, 3) external force at each trunk's centre of mass, N, world frame, until
         changed."""
-        f, trunk = self._rows("force_world", force_world, (3,)), self._trunk
-        for (_, d), row in zip(self._pairs, f):
-            d.xfrc_applied[trunk, :3] = row
+        self._xfrc[:, self._trunk, :3] = self._rows("force_world", force_world, (3,))
 
     # -- writes, masked robots
     def set_joint_state(self, q: Any, qd: Any = None, mask: Any = None) -> None:
         """(N, 12) joint angles, rad, and velocities, rad/s (None: zero) of the masked robots;
         call ``forward(mask)`` afterwards for the derived quantities."""
         q = self._rows("q", q, (12,))
-        qd = None if qd is None else self._rows("qd", qd, (12,))
-        for k in self._selected(mask):
-            self.robots[k].set_joint_state(q[k], None if qd is None else qd[k])
+        qd = np.zeros((self.n, 12)) if qd is None else self._rows("qd", qd, (12,))
+        self._write(self._qpos, self._joint_q_cols, q, mask)
+        self._write(self._qvel, self._joint_v_cols, qd, mask)
+
+    def set_velocity(self, qvel: Any, mask: Any = None) -> None:
+        """(N, nv) whole generalised velocity of the masked robots (free joint first)."""
+        qvel = self._rows("qvel", qvel, (self._qvel.shape[1],))
+        self._write(self._qvel, slice(None), qvel, mask)
 
     # -- model parameters (domain randomisation), masked robots
     def _each(self, setter: str, name: str, value: Any, mask: Any) -> None:
-        """``HuskySim.<setter>(value[k])`` for each masked robot k; value (N,)."""
+        """``HuskySim.<setter>(value[k])`` on each masked robot's model; value (N,)."""
         values = self._rows(name, value, ())
-        for k in self._selected(mask):
-            getattr(self.robots[k], setter)(float(values[k]))
+        ids = self._selected(mask)
+        for k in range(self.n) if ids is None else ids.tolist():
+            getattr(self._sims[k], setter)(float(values[k]))
 
     def set_friction_scale(self, scale: Any, mask: Any = None) -> None:
         """(N,) sliding friction of every geom = nominal x scale."""
         self._each("set_friction_scale", "scale", scale, mask)
 
     def set_trunk_mass_scale(self, scale: Any, mask: Any = None) -> None:
-        """(N,) trunk mass and inertia = nominal x scale."""
+        """(N,) trunk mass and inertia = nominal x scale (derived quantities in the next
+        reading follow after ``forward`` or a step)."""
         self._each("set_trunk_mass_scale", "scale", scale, mask)
 
     def set_thrust_gain(self, gain: Any, mask: Any = None) -> None:
@@ -459,14 +405,20 @@ class HuskySimBatch:
 
     def set_thrust_time_constant(self, tau_s: float) -> None:
         """First-order lag of every EDF of every robot, s; 0 removes the lag."""
-        for s in self.robots:
+        for s in self._sims:
             s.set_thrust_time_constant(tau_s)
 
-    def friction_coefficient(self) -> np.ndarray:
-        """(N,) sliding friction of the feet against the scene."""
-        return np.array([s.friction_coefficient() for s in self.robots])
+    def friction_coefficient(self, robots: np.ndarray | None = None) -> np.ndarray:
+        """(N,) sliding friction of the feet against the scene (or of the robots of the index
+        array ``robots``)."""
+        sims = self._sims if robots is None else [self._sims[k] for k in robots]
+        return np.array([s.friction_coefficient() for s in sims])
+
+    def beam_width(self) -> np.ndarray:
+        """(N,) beam width, m (beam scene only)."""
+        return np.array([s.beam_width() for s in self._sims])
 
     @property
     def total_mass_kg(self) -> np.ndarray:
         """(N,) whole robot's mass, kg."""
-        return np.array([s.total_mass_kg for s in self.robots])
+        return np.array([s.total_mass_kg for s in self._sims])

@@ -154,7 +154,8 @@ def test_nan_action_raises_and_leaves_the_env_usable() -> None:
 def test_diverged_physics_ends_the_episode_with_a_reason_and_reset_works() -> None:
     env = gym.make("HuskyWalk-v0")
     env.reset(seed=0)
-    env.unwrapped.sim.data.qvel[:] = 1e12
+    sim = env.unwrapped.batch.sim
+    sim.set_velocity(np.full((1, sim.robot(0).model.nv), 1e12))
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert terminated and info["failure"] == "physics_diverged" and np.isfinite(obs).all()
     assert "physics_diverged" in FAILURES

@@ -259,7 +259,10 @@ def test_export_cli_rejects_bad_input() -> None:
 
 _READ_SENSORS = (*(names.foot_position_sensor(leg) for leg in names.LEGS),
                  *(names.foot_velocity_sensor(leg) for leg in names.LEGS),
-                 names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY)
+                 names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY,
+                 *(names.foot_contact_sensor(names.foot_geom(leg) + suffix)
+                   for leg in names.LEGS for suffix in names.FOOT_GEOM_SUFFIXES),
+                 names.SENSOR_TRUNK_CONTACT, names.SENSOR_PROPULSION_CONTACT)
 
 
 @pytest.mark.parametrize("foot", ["point", "cross"])
@@ -273,7 +276,8 @@ def test_read_sensors_do_not_change_the_physics(foot: str) -> None:
         if sensor.name in _READ_SENSORS:
             spec.delete(sensor)
     without = spec.compile()
-    assert with_sensors.nsensor == without.nsensor + len(_READ_SENSORS)
+    geoms_per_foot = 1 if foot == "point" else 2
+    assert with_sensors.nsensor == without.nsensor + 12 + 4 * geoms_per_foot
     pairs = [(m, mujoco.MjData(m)) for m in (with_sensors, without)]
     for m, d in pairs:
         mujoco.mj_resetDataKeyframe(m, d, 0)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import pickle
-import threading
 
 import mujoco
 import numpy as np
@@ -123,31 +122,19 @@ def test_batch_equals_lone_sims_to_the_bit(beam_model, n: int, threads: int) -> 
             sim.set_thrust(thrust[k])
             sim.apply_trunk_force(push[k])
             sim.step(5)
-            assert np.array_equal(_state(batch.robots[k]), _state(sim)), k
+            assert np.array_equal(_state(batch.robot(k)), _state(sim)), k
         _assert_reading_is_the_getters(batch.read(), sims)
     assert not batch.diverged().any()
     batch.close()
 
 
-def test_threads_one_starts_no_thread(beam_model) -> None:
-    before = threading.active_count()
-    batch = HuskySimBatch(beam_model, 4, threads=1)
-    batch.reset()
-    batch.step(5)
-    assert threading.active_count() == before and batch._pool is None
-    pooled = HuskySimBatch(beam_model, 4, threads=2)
-    pooled.reset()
-    pooled.step(5)
-    assert threading.active_count() == before + 1  # the caller steps one chunk itself
-    pooled.close()
-    assert threading.active_count() == before
-    pooled.step(5)  # starts again
-    assert threading.active_count() == before + 1
-    del pooled  # the threads end with the batch
-    assert threading.active_count() == before
+def test_threads_size_mujocos_batch_pool(beam_model) -> None:
+    assert HuskySimBatch(beam_model, 4, threads=1)._batch.nthread == 1
+    assert HuskySimBatch(beam_model, 4, threads=2)._batch.nthread == 2
+    assert HuskySimBatch(beam_model, 1, threads=2)._batch.nthread == 1  # one robot, one thread
 
 
-@pytest.mark.parametrize("n", [3, 16])  # contact sums robot by robot, and all at once
+@pytest.mark.parametrize("n", [3, 16])
 def test_read_is_the_getters_while_walking_falling_and_flying(beam_model, n: int) -> None:
     batch = HuskySimBatch(beam_model, n)
     batch.reset()
@@ -156,37 +143,35 @@ def test_read_is_the_getters_while_walking_falling_and_flying(beam_model, n: int
     for k in range(300):
         batch.set_joint_targets(batch.read().joint_positions + rng.normal(0, 0.3, (n, 12)))
         batch.set_thrust(rng.uniform(0, 12, (n, 4)))
-        if k % 100 == 60:
-            for sim in batch.robots:
-                sim.data.qvel[:6] += rng.normal(0, 2.0, 6)  # knock them over now and then
+        if k % 100 == 60:  # knock them over now and then
+            qvel = np.stack([batch.robot(i).data.qvel for i in range(n)])
+            qvel[:, :6] += rng.normal(0, 2.0, (n, 6))
+            batch.set_velocity(qvel)
         batch.step(5)
         reading = batch.read()
-        _assert_reading_is_the_getters(reading, list(batch.robots))
+        _assert_reading_is_the_getters(reading, [batch.robot(i) for i in range(n)])
         touched |= bool(reading.trunk_contact.any())
         in_contact |= bool((reading.foot_normal > 0).any())
     assert touched and in_contact  # both contact branches ran
 
 
 @pytest.mark.parametrize("n", [2, 16])
-def test_read_after_mj_set_const_is_the_getters(beam_model, n: int) -> None:
-    """The trunk mass scale runs mj_setConst, which leaves qpos0 kinematics in the data that
-    the sensors do not match: read() computes those robots' values as the getters do, until a
-    step or forward computes sensors and kinematics again."""
+def test_read_after_a_mass_change_is_the_getters(beam_model, n: int) -> None:
+    """The trunk mass scale runs mj_setConst on the robot's model; after forward (as the env's
+    reset runs it) or a step the reading is the getters' again."""
     batch = HuskySimBatch(beam_model, n)
     batch.reset()
     batch.step(30)
     mask = np.zeros(n, dtype=bool)
     mask[1] = True
+    before = batch.total_mass_kg
     batch.set_trunk_mass_scale(np.full(n, 1.1), mask)
-    assert [s.sensors_current for s in batch.robots] == (~mask).tolist()
-    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
+    assert batch.total_mass_kg[1] > before[1] and batch.total_mass_kg[0] == before[0]
     batch.forward(mask)
-    assert all(s.sensors_current for s in batch.robots)
-    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
+    _assert_reading_is_the_getters(batch.read(), [batch.robot(i) for i in range(n)])
     batch.set_trunk_mass_scale(np.full(n, 0.9), mask)
     batch.step(3)
-    assert all(s.sensors_current for s in batch.robots)
-    _assert_reading_is_the_getters(batch.read(), list(batch.robots))
+    _assert_reading_is_the_getters(batch.read(), [batch.robot(i) for i in range(n)])
 
 
 def test_reading_is_a_snapshot(beam_model) -> None:
@@ -214,17 +199,19 @@ def test_masked_reset_and_randomisation_touch_only_the_masked_robots(beam_model)
         batch.apply_trunk_force(push)
         batch.step(5)
     mask = np.array([False, True, False, True])
-    q = np.tile(batch.robots[1].joint_positions(), (n, 1)) + 0.01
+    q = np.tile(batch.robot(1).joint_positions(), (n, 1)) + 0.01
     qd = np.full((n, 12), 0.5)
-    before = [(pickle.dumps(s.model), pickle.dumps(s.data)) for s in batch.robots]
+    before = [(pickle.dumps(batch.models[k]), _state(batch.robot(k))) for k in range(n)]
     r = _randomisation(n, seed=4)
     _randomise_batch(batch, r, mask)
     batch.reset(mask)
     batch.set_joint_state(q, qd, mask)
     batch.forward(mask)
-    for k, sim in enumerate(batch.robots):
+    for k in range(n):
+        sim = batch.robot(k)
         if not mask[k]:
-            assert (pickle.dumps(sim.model), pickle.dumps(sim.data)) == before[k], k
+            assert pickle.dumps(sim.model) == before[k][0], k
+            assert np.array_equal(_state(sim), before[k][1]), k
             continue
         alone = HuskySim(copy.copy(beam_model))
         _randomise_single(alone, r, k)
@@ -248,9 +235,8 @@ def test_pickling_mid_run_continues_identically(beam_model) -> None:
         batch.set_joint_targets(drive(batch.read().joint_positions)[0])
         batch.step(5)
     copy_ = pickle.loads(pickle.dumps(batch))
-    assert copy_._pool is None and copy_.threads == 2
-    for sim, (m, d) in zip(copy_.robots, copy_._pairs):
-        assert sim.model is m and sim.data is d
+    assert copy_.threads == 2 and copy_._batch.nthread == 2
+    assert copy_._batch.models == copy_.models  # the batch runs on the robots' own models
     drive_a, drive_b = _Drive(3, seed=6), _Drive(3, seed=6)
     for _ in range(20):
         for b, drive in ((batch, drive_a), (copy_, drive_b)):
@@ -260,7 +246,7 @@ def test_pickling_mid_run_continues_identically(beam_model) -> None:
             b.apply_trunk_force(push)
             b.step(5)
         for k in range(3):
-            assert np.array_equal(_state(batch.robots[k]), _state(copy_.robots[k])), k
+            assert np.array_equal(_state(batch.robot(k)), _state(copy_.robot(k))), k
         a, b = batch.read(), copy_.read()
         for name in _FIELDS:
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
@@ -278,9 +264,11 @@ def test_diverged_flags_only_the_blown_up_robot(beam_model) -> None:
     batch.set_thrust_state(full)
     batch.step(5)
     np.testing.assert_array_equal(batch.diverged(), [False, True, False])
-    np.testing.assert_array_equal(batch.diverged(), [s.diverged() for s in batch.robots])
+    np.testing.assert_array_equal(batch.diverged(), [batch.robot(k).diverged() for k in range(3)])
     batch.reset(np.array([False, True, False]))
-    batch.robots[2].data.qvel[0] = np.nan  # the state check, besides MuJoCo's warnings
+    qvel = np.zeros((3, batch.robot(0).model.nv))
+    qvel[2, 0] = np.nan  # the state check, besides MuJoCo's warnings
+    batch.set_velocity(qvel, np.array([False, False, True]))
     np.testing.assert_array_equal(batch.diverged(), [False, False, True])
     batch.close()
 
@@ -289,16 +277,20 @@ def test_writes_and_clipping(beam_model) -> None:
     batch = HuskySimBatch(beam_model, 2)
     batch.reset()
     batch.set_thrust(np.array([[-5.0, 5.0, 50.0, 0.0], [1.0, 2.0, 3.0, 4.0]]))
-    np.testing.assert_array_equal(batch.robots[0].thrust_command(), [0.0, 5.0, 20.0, 0.0])
-    np.testing.assert_array_equal(batch.robots[1].thrust_command(), [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(batch.robot(0).thrust_command(), [0.0, 5.0, 20.0, 0.0])
+    np.testing.assert_array_equal(batch.robot(1).thrust_command(), [1.0, 2.0, 3.0, 4.0])
     batch.set_thrust_state(np.array([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]))
-    np.testing.assert_array_equal(batch.robots[1].data.act[:4], [5.0, 6.0, 7.0, 8.0])
+    np.testing.assert_array_equal(batch.robot(1).data.act[:4], [5.0, 6.0, 7.0, 8.0])
     batch.apply_trunk_force(np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]))
-    trunk = batch.robots[1].trunk_id
-    np.testing.assert_array_equal(batch.robots[1].data.xfrc_applied[trunk], [4, 5, 6, 0, 0, 0])
+    trunk = batch.robot(1).trunk_id
+    np.testing.assert_array_equal(batch.robot(1).data.xfrc_applied[trunk], [4, 5, 6, 0, 0, 0])
     q = np.arange(24.0).reshape(2, 12) * 0.01
     batch.set_joint_targets(q)
-    np.testing.assert_array_equal(batch.robots[1].joint_targets(), q[1])
+    np.testing.assert_array_equal(batch.robot(1).joint_targets(), q[1])
+    masked = q + 1.0
+    batch.set_joint_targets(masked, np.array([False, True]))
+    np.testing.assert_array_equal(batch.robot(0).joint_targets(), q[0])
+    np.testing.assert_array_equal(batch.robot(1).joint_targets(), masked[1])
 
 
 def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
@@ -313,7 +305,7 @@ def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
     three.set_joint_targets(q)
     three.set_thrust(thrust)
     three.apply_trunk_force(force)
-    for a, b in zip(one.robots, three.robots):
+    for a, b in ((one.robot(k), three.robot(k)) for k in range(3)):
         np.testing.assert_array_equal(a.data.ctrl, b.data.ctrl)
         np.testing.assert_array_equal(a.data.xfrc_applied, b.data.xfrc_applied)
     with pytest.raises(ValueError, match=r"thrust_n must have shape \(3, 4\)"):

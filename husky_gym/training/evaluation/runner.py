@@ -155,7 +155,7 @@ def run_episode(env: Any, policy: Any, seed: int, trace: bool = False,
             frames.append(env.render())
     episode = meter.episode(getattr(policy, "name", str(policy)),
                             husky.spec.id if husky.spec else "", seed, info, terminated,
-                            husky.sim.total_mass_kg)
+                            float(husky.batch.sim.total_mass_kg[0]))
     return episode, meter.record
 
 
@@ -207,7 +207,7 @@ def run_batch(vec_env: Any, policy: Any, seeds: list[int], name: str | None = No
     meters = [_EpisodeMeter(dt, batch.robot.thruster, batch.cone_params.min_normal_n,
                             info["x_position"][i]) for i in range(n)]
     # read now: a finished robot's autoreset draws its next episode's mass
-    masses = [float(robot.total_mass_kg) for robot in batch.sim.robots]
+    masses = batch.sim.total_mass_kg.tolist()
     episodes: list[Episode | None] = [None] * n
     running = np.ones(n, dtype=bool)
     name = name if name is not None else getattr(policy, "name", str(policy))
