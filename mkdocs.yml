@@ -73,6 +73,7 @@ nav:
       - HuskyNarrowPath-v1: environments/HuskyNarrowPath-v1.md
       - HuskyNarrowPathPush-v2: environments/HuskyNarrowPathPush-v2.md
       - HuskyLine-v0: environments/HuskyLine-v0.md
+      - HuskyNarrowPathSpeed-v0: environments/HuskyNarrowPathSpeed-v0.md
       - HuskyLabTrot-v0: environments/HuskyLabTrot-v0.md
       - HuskyWalk-v0: environments/HuskyWalk-v0.md
       - HuskyNarrowPath-v0: environments/HuskyNarrowPath-v0.md

@@ -30,7 +30,8 @@ GIFS = (("beam_pid.gif", "HuskyNarrowPath-v1", "pid", 0, 5.0, (320, 240)),
         ("push_agent.gif", "HuskyNarrowPathPush-v2", "ppo-narrowpath-push-v2", 0, 6.0,
          (256, 192)),
         ("lab_trot.gif", "HuskyLabTrot-v0", "open-loop", 0, 5.0, (256, 192)),
-        ("line_pid.gif", "HuskyLine-v0", "pid", 0, 5.0, (256, 192)))
+        ("line_pid.gif", "HuskyLine-v0", "pid", 0, 5.0, (256, 192)),
+        ("speed_pid.gif", "HuskyNarrowPathSpeed-v0", "pid", 0, 5.0, (256, 192)))
 FRAME_EVERY = 8  # 12.5 frames/s of the 100 Hz envs
 
 

@@ -71,6 +71,11 @@ VERSIONS: dict[str, list[tuple[str, str]]] = {
     "HuskyLine": [
         ("v0", "Initial release: a 0.05 m path, starting from a 3 cm stance."),
     ],
+    "HuskyNarrowPathSpeed": [
+        ("v0", "Initial release: the beam at a commanded speed of 0.1-0.4 m/s, drawn again "
+               "every 4-8 s, observed; the reward tracks it; the last action entry moves the "
+               "gait's clock."),
+    ],
 }
 # Changes made to every id without a new version number.
 ALL_IDS_CHANGES = (
@@ -224,7 +229,7 @@ def action_modes_table() -> str:
 def observation_table(env_id: str | None = None) -> str:
     """The observation groups of the id in order, with index ranges, units and bounds."""
     cfg = _config(env_id)
-    groups = observation_groups(cfg.action_size, cfg.scene == "beam")
+    groups = observation_groups(cfg.action_size, cfg.scene == "beam", cfg.has_speed_command)
     rows, start = [], 0
     for g in groups:
         span = str(start) if g.size == 1 else f"{start}-{start + g.size - 1}"

@@ -53,6 +53,13 @@ HuskyNarrowPathPush-v2:
   n_envs: 16
   n_steps: 128
 
+# The push recipe on the speed-command task: the clock action must be learned too.
+HuskyNarrowPathSpeed-v0:
+  <<: *push
+  n_timesteps: !!float 1e6
+  n_envs: 16
+  n_steps: 128
+
 # The ids as released (their observation's previous_action lags one step) train as their newer
 # versions; HuskyNarrowPathPush-v0 as the narrow path.
 HuskyWalk-v0: *husky-ppo

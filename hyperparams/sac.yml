@@ -69,3 +69,6 @@ HuskyNarrowPathPush-v1: *push
 HuskyLabTrot-v0: *husky-sac
 # The 0.05 m line: the narrow path's recipe (its kwargs come with the id).
 HuskyLine-v0: *narrowpath
+# The speed-command task: the pushed path's recipe (not tuned for it; residual_l2 also holds
+# the clock action near the nominal clock).
+HuskyNarrowPathSpeed-v0: *push

@@ -37,6 +37,11 @@ ENV_IDS: dict[str, dict] = {
     # Half the beam: a 0.05 m path, the narrow trot with its feet on the line, starting from a
     # 3 cm stance (the hips are 9 cm apart).
     "HuskyLine-v0": {"scene": "beam", "beam_width": 0.05, "stance_width": 0.03},
+    # The beam at a commanded speed: 0.1-0.4 m/s, drawn again every 4-8 s and observed; the
+    # reward tracks it and the last action entry moves the gait's clock (1 + a times nominal).
+    "HuskyNarrowPathSpeed-v0": {"scene": "beam", "speed_action": True,
+                                "speed_command": (0.1, 0.4), "speed_command_interval": (4.0, 8.0),
+                                "forward_reward_weight": 0.0, "tracking_reward_weight": 1.0},
     # The lab's set-up (thesis ch. 6): flat floor, cross feet, the trot of fig. 6.4 (0.1 m
     # steps, 0.5 s cycle), the EDFs under the Pixhawk's Stabilize, and the support rope
     # lowering the robot from its whole weight to 30 % of it over the first 3 s; the gait in
@@ -46,7 +51,7 @@ ENV_IDS: dict[str, dict] = {
 }
 # The newest version of each task; HuskyNarrowPathPush-v0's pushes live on only as released.
 LATEST_IDS = ("HuskyWalk-v1", "HuskyNarrowPath-v1", "HuskyNarrowPathPush-v2", "HuskyLine-v0",
-              "HuskyLabTrot-v0")
+              "HuskyNarrowPathSpeed-v0", "HuskyLabTrot-v0")
 
 
 def register_envs() -> None:

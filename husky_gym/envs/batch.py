@@ -63,13 +63,16 @@ class StepState:
     push_force: np.ndarray  # (N,) lateral push, N (signed)
     push_ends: np.ndarray  # (N,) sim time the push stops, s
     next_push: np.ndarray  # (N,) sim time of the next push, s (inf: none)
+    speed_command: np.ndarray  # (N,) commanded forward speed, m/s (0: none)
+    next_command: np.ndarray  # (N,) sim time the next command is drawn, s (inf: none)
 
     @classmethod
     def zeros(cls, n: int, action_size: int, latency: int, gait_rate: float) -> StepState:
         return cls(previous_action=np.zeros((n, action_size)),
                    pending=np.zeros((latency, n, action_size)),
                    gait_rate=np.full(n, gait_rate), push_force=np.zeros(n),
-                   push_ends=np.zeros(n), next_push=np.full(n, np.inf))
+                   push_ends=np.zeros(n), next_push=np.full(n, np.inf),
+                   speed_command=np.zeros(n), next_command=np.full(n, np.inf))
 
     def clear(self, mask: np.ndarray, gait_rate: float) -> None:
         self.previous_action[mask] = 0.0
@@ -78,6 +81,8 @@ class StepState:
         self.push_force[mask] = 0.0
         self.push_ends[mask] = 0.0
         self.next_push[mask] = np.inf
+        self.speed_command[mask] = 0.0
+        self.next_command[mask] = np.inf
 
 
 class HuskyBatch:
@@ -118,7 +123,8 @@ class HuskyBatch:
         self._support_z = self.scene.support_height_m
         self._stand_z = self.scene.support_height_m + self.robot.stance_height_m
         self._max_trunk_z = self._stand_z + cfg.max_trunk_rise
-        self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path))
+        self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path,
+                                                           cfg.has_speed_command))
         self.state = StepState.zeros(n, cfg.action_size, cfg.action_latency, cfg.gait_rate)
         self.measured: Measurement | None = None
         self.last_obs = np.zeros((n, self.layout.size))
@@ -153,7 +159,7 @@ class HuskyBatch:
         robots = np.flatnonzero(mask)
         self._randomise(mask)
         self._mu[robots] = self.sim.friction_coefficient(robots)
-        self.sim.reset(mask)
+        self.sim.reset(mask, forward=False)  # forward() below, after the state is written
         noise = cfg.reset_noise_scale
         rest = self.pipeline.reset(mask)
         # The keyframe stands under the hips; another stance width stands at the gait's rest.
@@ -171,6 +177,8 @@ class HuskyBatch:
         if cfg.push_magnitude[1] > 0:
             for i in robots:
                 self.state.next_push[i] = self.rngs[i].uniform(*cfg.push_interval)
+        if cfg.has_speed_command:
+            self._draw_commands(robots, np.zeros(len(robots)))
         # The EDFs start spooled up at the bias, the PID's output at zero error too.
         self.sim.set_thrust(self._idle, mask)
         self.sim.set_thrust_state(self._idle, mask)
@@ -178,9 +186,11 @@ class HuskyBatch:
         fresh = self._measure(robots)
         self.measured = fresh if self.measured is None else self.measured.put(robots, fresh)
         self.last_obs[robots] = signals.observation(fresh, self.state.previous_action[robots],
-                                                    self.layout, self._noise(robots))
+                                                    self.layout, self._noise(robots),
+                                                    self.state.speed_command[robots])
         info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
-                            self.state.gait_rate.copy(), np.zeros(self.n, dtype=int))
+                            self.state.gait_rate.copy(), np.zeros(self.n, dtype=int),
+                            self.state.speed_command.copy())
         return self.last_obs.copy(), info
 
     # -- step ---------------------------------------------------------------------------------
@@ -204,6 +214,11 @@ class HuskyBatch:
         Returns (N, ...) observation, reward, terminated and info.
         """
         cfg, st = self.config, self.state
+        if cfg.speed_command_interval is not None:
+            t = self.measured.sim.time
+            due = np.flatnonzero(t >= st.next_command)
+            if due.size:
+                self._draw_commands(due, t[due])
         if cfg.action_latency:
             applied = st.pending[0].copy()
             st.pending[:-1] = st.pending[1:]
@@ -230,12 +245,13 @@ class HuskyBatch:
         if noise is not None and len(kept) < self.n:
             drawn, noise = noise, np.zeros((self.n, self.layout.size))
             noise[kept] = drawn
-        obs = signals.observation(m, shown, self.layout, noise)
+        obs = signals.observation(m, shown, self.layout, noise, st.speed_command)
         obs[diverged] = self.last_obs[diverged]
         x_velocity = (m.sim.trunk_position[:, 0]
                       - self.measured.sim.trunk_position[:, 0]) / self.dt
         x_velocity[diverged] = 0.0
-        terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg)
+        terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg,
+                                     st.speed_command)
         if diverged.any():
             for value in terms.values():
                 value[diverged] = 0.0
@@ -243,7 +259,8 @@ class HuskyBatch:
         failure = signals.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
                                         self.on_path)
         failure[diverged] = signals.DIVERGED
-        info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure)
+        info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
+                            st.speed_command.copy())
         info["cost"][diverged] = 0.0
         st.previous_action = a.copy()
         self.measured = m
@@ -263,6 +280,16 @@ class HuskyBatch:
         if base_wrench is None:
             base_wrench = self.allocation.wrench(base)
         return self.allocation.allocate(base_wrench + wrench_action * self.wrench_scale)
+
+    def _draw_commands(self, robots: np.ndarray, now: np.ndarray) -> None:
+        """New speed commands for the robots of the index array, each from its own generator;
+        the next draw after ``speed_command_interval`` from ``now`` (s), or never."""
+        cfg, st = self.config, self.state
+        for i, t in zip(robots.tolist(), now.tolist()):
+            rng = self.rngs[i]
+            st.speed_command[i] = rng.uniform(*cfg.speed_command)
+            if cfg.speed_command_interval is not None:
+                st.next_command[i] = t + rng.uniform(*cfg.speed_command_interval)
 
     def _disturbances(self) -> np.ndarray:
         """(N, 3) external force on each trunk this step (pushes, the rope), N, world."""

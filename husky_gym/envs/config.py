@@ -18,6 +18,7 @@ from husky_gym.locomotion.gaits import CURVES, GAITS
 from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 
 _MAX_DRAG_TORQUE_M = 0.1  # N m per N: ten times the assumed size
+_MAX_SPEED_COMMAND_MPS = 1.0  # far above the fastest trot that stays on the beam
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
 WRENCH_AXES = ("Fz Mx My", "Fz Mx My Mz")
@@ -93,9 +94,22 @@ class EnvConfig:
     (as published); 0.011 is the assumed size for these 90 mm EDFs."""
     residual_scale: tuple[float, float, float] = (0.03, 0.03, 0.03)
     """Foot offset of action 1: (x, y, z) m in the hip frames, each in [0, 0.2]."""
+    speed_command: Range | None = None
+    """Commanded forward speed, m/s, drawn per episode from this pair in (0, 1]; None: no
+    command. With one, the observation ends with it (``speed_command``) and the ``tracking``
+    reward term pays for following it (with ``speed_action`` the agent moves the gait's
+    clock to do so)."""
+    speed_command_interval: Range | None = None
+    """Time until the next command is drawn, drawn each time, s, pair > 0; None: one command
+    per episode."""
     # reward weights (reward = sum of weight x term; costs enter with a minus sign)
     forward_reward_weight: float = 1.0
     """Reward per m/s of forward velocity, >= 0."""
+    tracking_reward_weight: float = 0.0
+    """Reward of a step whose forward velocity is the commanded one, >= 0 (needs
+    ``speed_command``); ``exp(-((v - v_cmd) / tracking_sigma)^2)`` of it otherwise."""
+    tracking_sigma: float = 0.1
+    """Speed error at which the tracking reward falls to 1/e of its peak, m/s, > 0."""
     healthy_reward: float = 1.0
     """Reward per step alive, >= 0."""
     roll_cost_weight: float = 10.0
@@ -213,12 +227,27 @@ class EnvConfig:
         for name in ("friction_range", "beam_width_range", "trunk_mass_range",
                      "thrust_gain_range", "servo_gain_range"):
             _range(name, getattr(self, name), low=0.0, low_open=True)
+        _number("tracking_reward_weight", self.tracking_reward_weight, low=0.0)
+        _number("tracking_sigma", self.tracking_sigma, low=0.0, low_open=True)
+        if self.speed_command is not None:
+            _range("speed_command", self.speed_command, low=0.0, low_open=True)
+            _number("speed_command[1]", self.speed_command[1], high=_MAX_SPEED_COMMAND_MPS)
+        elif self.speed_command_interval is not None or self.tracking_reward_weight > 0:
+            raise ValueError("speed_command_interval and tracking_reward_weight need a "
+                             "speed_command (a pair of speeds, m/s); got speed_command=None")
+        if self.speed_command_interval is not None:
+            _range("speed_command_interval", self.speed_command_interval, low=0.0,
+                   low_open=True)
         if self.scene != "beam" and self.beam_width_range != (1.0, 1.0):
             raise ValueError(f"beam_width_range needs scene='beam', got scene={self.scene!r}")
 
     @property
     def gait_name(self) -> str:
         return DEFAULT_GAIT[self.scene] if self.gait is None else self.gait
+
+    @property
+    def has_speed_command(self) -> bool:
+        return self.speed_command is not None
 
     @property
     def uses_wrench(self) -> bool:
@@ -278,7 +307,7 @@ def _to_python_types(config: EnvConfig) -> None:
     """Normalise the frozen config's values in place (numpy scalars from a sweep are fine)."""
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
-        new = _python_value(value, as_float=f.type in ("float", "Range") or
+        new = _python_value(value, as_float=f.type in ("float", "Range", "Range | None") or
                             f.type.startswith("tuple[float"))
         if new is not value:
             object.__setattr__(config, f.name, new)

@@ -38,15 +38,20 @@ _GROUPS = (
 )
 _PATH = ("path", 2, "m, rad", 0.005, (-np.pi, np.pi),
          "lateral offset from and heading along the beam")
+_SPEED_COMMAND = ("speed_command", 1, "m/s", 0.0, (0.0, 1.0), "commanded forward speed")
 
 
-def observation_groups(action_size: int, on_path: bool) -> tuple[ObservationGroup, ...]:
-    """The groups in observation order. The path group exists only on the beam."""
+def observation_groups(action_size: int, on_path: bool,
+                       speed_command: bool = False) -> tuple[ObservationGroup, ...]:
+    """The groups in observation order. The path group exists only on the beam, the speed
+    command only in envs with one."""
     groups = [ObservationGroup(*row) for row in _GROUPS]
     groups.append(ObservationGroup("previous_action", action_size, "-", 0.0, (-1.0, 1.0),
                                    "last action taken"))
     if on_path:
         groups.append(ObservationGroup(*_PATH))
+    if speed_command:
+        groups.append(ObservationGroup(*_SPEED_COMMAND))
     return tuple(groups)
 
 

@@ -17,7 +17,7 @@ from husky_gym.envs.observation import ObservationLayout
 
 FAILURES = ("physics_diverged", "trunk_low", "trunk_high", "trunk_contact", "roll_limit",
             "left_beam")
-REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate")
+REWARD_TERMS = ("forward", "alive", "roll", "cone", "thrust", "action_rate", "tracking")
 REWARD_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
 # failure codes: 0 = none, i + 1 = FAILURES[i]; as an object array of names (None = none)
 FAILURE_NAMES = np.array((None, *FAILURES), dtype=object)
@@ -34,8 +34,10 @@ def _row_sum(x: np.ndarray) -> np.ndarray:
 
 
 def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
-                noise: np.ndarray | None = None) -> np.ndarray:
-    """(N, layout.size) observations in layout order, noise added, clipped to the bounds."""
+                noise: np.ndarray | None = None,
+                speed_command: np.ndarray | None = None) -> np.ndarray:
+    """(N, layout.size) observations in layout order, noise added, clipped to the bounds;
+    ``speed_command`` (N,) m/s where the layout has it."""
     s = m.sim
     phase = 2.0 * np.pi * m.gait_phase
     parts = [s.gravity_body, s.trunk_rpy[:, :2], s.angvel_body, s.linvel_body,
@@ -43,6 +45,8 @@ def observation(m: Measurement, previous_action: np.ndarray, layout: Observation
              np.cos(phase)[:, None], m.cone.in_contact, m.thrust_fraction, previous_action]
     if "path" in layout.structure:
         parts.append(m.path)
+    if "speed_command" in layout.structure:
+        parts.append(speed_command[:, None])
     obs = np.concatenate(parts, axis=1, dtype=np.float64)
     if noise is not None:
         obs = obs + noise
@@ -50,9 +54,16 @@ def observation(m: Measurement, previous_action: np.ndarray, layout: Observation
 
 
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
-                 previous_action: np.ndarray, cfg: EnvConfig) -> dict[str, np.ndarray]:
-    """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS."""
+                 previous_action: np.ndarray, cfg: EnvConfig,
+                 speed_command: np.ndarray) -> dict[str, np.ndarray]:
+    """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS;
+    ``speed_command`` (N,) m/s (unused without a command)."""
     roll = m.sim.trunk_rpy[:, 0]
+    if cfg.has_speed_command:
+        error = (x_velocity - speed_command) / cfg.tracking_sigma
+        tracking = cfg.tracking_reward_weight * np.exp(-error * error)
+    else:
+        tracking = np.zeros(m.n)
     return {
         "forward": cfg.forward_reward_weight * x_velocity,
         "alive": np.full(m.n, cfg.healthy_reward),
@@ -60,6 +71,7 @@ def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
         "cone": -cfg.cone_cost_weight * _row_sum(m.cone.cost),
         "thrust": -cfg.thrust_cost_weight * _row_sum(m.thrust_fraction ** 2),
         "action_rate": -cfg.action_rate_cost_weight * _row_sum((action - previous_action) ** 2),
+        "tracking": tracking,
     }
 
 
@@ -86,8 +98,8 @@ def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
 
 
 def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.ndarray,
-         thrust_command: np.ndarray, gait_rate: np.ndarray,
-         failure: np.ndarray) -> dict[str, Any]:
+         thrust_command: np.ndarray, gait_rate: np.ndarray, failure: np.ndarray,
+         speed_command: np.ndarray) -> dict[str, Any]:
     """The info of N robots as a dict of (N, ...) arrays; every key on every step."""
     n = m.n
     out: dict[str, Any] = {key: (np.zeros(n) if terms is None else terms[name])
@@ -109,6 +121,7 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
         thrust_command=thrust_command,
         gait_phase=m.gait_phase,
         gait_rate=gait_rate,
+        speed_command=speed_command,
         stance=m.stance,
         servo_power_w=m.servo_power_w,
         servo_current_a=m.servo_current_a,
@@ -120,7 +133,7 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
 INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "roll", "yaw",
              "roll_error", "roll_error_rate", "cone_utilisation", "foot_slip",
              "foot_normal_force", "thrust", "thrust_command", "gait_phase", "gait_rate",
-             "stance", "servo_power_w", "servo_current_a", "failure")
+             "speed_command", "stance", "servo_power_w", "servo_current_a", "failure")
 
 _CONE = ConeMetricParams()
 # What each term, failure and info key means: the one source of the docs' tables (a test holds
@@ -135,6 +148,8 @@ REWARD_DOCS = {
             "utilisation u = |F_t| / (mu F_n)",
     "thrust": "-``thrust_cost_weight`` x sum over EDFs of (thrust / 20 N)^2",
     "action_rate": "-``action_rate_cost_weight`` x squared change of the action",
+    "tracking": "``tracking_reward_weight`` x exp(-((v - v_cmd) / ``tracking_sigma``)^2), v the "
+                "forward velocity and v_cmd the speed command, m/s (0 without a command)",
 }
 FAILURE_DOCS = {
     "physics_diverged": "non-finite or unstable state; the step reports the last finite "
@@ -173,6 +188,8 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
     "gait_phase": ("()", "-", "phase of the gait's clock, in [0, 1)"),
     "gait_rate": ("()", "-", "speed of the gait's clock this step (``gait_rate`` x (1 + a) "
                   "with ``speed_action``)"),
+    "speed_command": ("()", "m/s", "commanded forward speed (``speed_command``); 0 without "
+                      "a command"),
     "stance": ("(4,)", "bool", "feet the gait schedules in stance"),
     "servo_power_w": ("()", "W", "electrical power the 12 servos draw (copper loss, "
                       "mechanical power delivered, idle draw; ``dynamics.energy``)"),

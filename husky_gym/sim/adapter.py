@@ -94,6 +94,7 @@ class HuskySim:
         # False from mj_setConst (which leaves the kinematics of qpos0 in the data, not
         # matched by the sensors) until the next step or forward computes both again.
         self.sensors_current = True
+        self._trunk_mass_scale: float | None = None  # the last one set (None: as compiled)
         # Nominal values that domain randomisation scales from.
         self._nominal = {
             "geom_friction": model.geom_friction[:, 0].copy(),
@@ -349,7 +350,11 @@ class HuskySim:
         self.model.geom_friction[:, 0] = self._nominal["geom_friction"] * scale
 
     def set_trunk_mass_scale(self, scale: float) -> None:
-        """Trunk mass and inertia = nominal x scale."""
+        """Trunk mass and inertia = nominal x scale (the same scale again changes nothing and
+        costs nothing)."""
+        if scale == self._trunk_mass_scale:
+            return
+        self._trunk_mass_scale = scale
         self.model.body_mass[self.trunk_id] = self._nominal["trunk_mass"] * scale
         self.model.body_inertia[self.trunk_id] = self._nominal["trunk_inertia"] * scale
         mujoco.mj_setConst(self.model, self.data)

@@ -209,12 +209,14 @@ class HuskySimBatch:
             raise ValueError(f"nstep must be >= 1, got {nstep!r}")
         self._batch.step(nstep=nstep)
 
-    def reset(self, mask: Any = None) -> None:
+    def reset(self, mask: Any = None, forward: bool = True) -> None:
         """The masked robots back to the standing keyframe (pose, servo targets, zero thrust,
-        no external force), forward dynamics computed."""
+        no external force), forward dynamics computed unless ``forward`` is False (for a reset
+        followed by state writes and ``forward``)."""
         ids = self._selected(mask)
         if ids is None or ids.size:
-            self._batch.reset(ids, keyframe=self._keyframe)
+            stage = mujoco.mjtStage.mjSTAGE_ACC if forward else mujoco.mjtStage.mjSTAGE_NONE
+            self._batch.reset(ids, keyframe=self._keyframe, stage=stage)
 
     def forward(self, mask: Any = None) -> None:
         """mj_forward for the masked robots (after writing their state directly)."""

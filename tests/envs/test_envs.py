@@ -105,7 +105,7 @@ def test_zero_residual_reproduces_the_open_loop_gait(env_id: str) -> None:
     for _ in range(120):
         path = husky.layout.group(obs, "path") if husky.on_path else (0.0, 0.0)
         expected = reference.step(None, float(path[0]), float(path[1]))[0]
-        obs, *_ = env.step(np.zeros(12, dtype=np.float32))
+        obs, *_ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
         np.testing.assert_array_equal(husky.sim.joint_targets(), expected)
 
 
