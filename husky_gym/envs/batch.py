@@ -65,6 +65,8 @@ class StepState:
     next_push: np.ndarray  # (N,) sim time of the next push, s (inf: none)
     speed_command: np.ndarray  # (N,) commanded forward speed, m/s (0: none)
     next_command: np.ndarray  # (N,) sim time the next command is drawn, s (inf: none)
+    steps: np.ndarray  # (N,) steps of the episode so far
+    failed: np.ndarray  # (N,) bool: the last step ended the episode with a failure
 
     @classmethod
     def zeros(cls, n: int, action_size: int, latency: int, gait_rate: float) -> StepState:
@@ -72,7 +74,8 @@ class StepState:
                    pending=np.zeros((latency, n, action_size)),
                    gait_rate=np.full(n, gait_rate), push_force=np.zeros(n),
                    push_ends=np.zeros(n), next_push=np.full(n, np.inf),
-                   speed_command=np.zeros(n), next_command=np.full(n, np.inf))
+                   speed_command=np.zeros(n), next_command=np.full(n, np.inf),
+                   steps=np.zeros(n, dtype=int), failed=np.zeros(n, dtype=bool))
 
     def clear(self, mask: np.ndarray, gait_rate: float) -> None:
         self.previous_action[mask] = 0.0
@@ -83,6 +86,8 @@ class StepState:
         self.next_push[mask] = np.inf
         self.speed_command[mask] = 0.0
         self.next_command[mask] = np.inf
+        self.steps[mask] = 0
+        self.failed[mask] = False
 
 
 class HuskyBatch:
@@ -129,6 +134,11 @@ class HuskyBatch:
         self.measured: Measurement | None = None
         self.last_obs = np.zeros((n, self.layout.size))
         self._mu = self.sim.friction_coefficient()
+        # The curriculum: each robot's level and what it sets (the env's values without one).
+        self.curriculum_level = np.zeros(n, dtype=int)
+        self.push_scale = np.full(n, cfg.push_scale)
+        self.beam_width = np.full(n, cfg.beam_width)
+        self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:
@@ -140,6 +150,8 @@ class HuskyBatch:
                   "servo_gain": cfg.servo_gain_range}
         if cfg.beam_width_range == (1.0, 1.0):  # drawn only when randomised (beam scene)
             del ranges["beam_width"]
+        if cfg.curriculum_beam_width is not None:  # the level's width, scaled if randomised
+            ranges.setdefault("beam_width", (1.0, 1.0))
         drawn = {name: np.ones(self.n) for name in ranges}
         for i in np.flatnonzero(mask):
             for name, bounds in ranges.items():
@@ -147,7 +159,7 @@ class HuskyBatch:
         sim = self.sim
         sim.set_friction_scale(drawn["friction"], mask)
         if "beam_width" in drawn:
-            sim.set_beam_width(cfg.beam_width * drawn["beam_width"], mask)
+            sim.set_beam_width(self.beam_width * drawn["beam_width"], mask)
         sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
         sim.set_thrust_gain(drawn["thrust_gain"], mask)
         sim.set_servo_gain_scale(drawn["servo_gain"], mask)
@@ -157,6 +169,8 @@ class HuskyBatch:
         robot (the others' rows are their last ones)."""
         cfg = self.config
         robots = np.flatnonzero(mask)
+        if cfg.curriculum_levels:
+            self._advance_curriculum(robots)
         self._randomise(mask)
         self._mu[robots] = self.sim.friction_coefficient(robots)
         self.sim.reset(mask, forward=False)  # forward() below, after the state is written
@@ -190,8 +204,24 @@ class HuskyBatch:
                                                     self.state.speed_command[robots])
         info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
                             self.state.gait_rate.copy(), np.zeros(self.n, dtype=int),
-                            self.state.speed_command.copy())
+                            self.state.speed_command.copy(),
+                            self.curriculum_level.astype(np.float64))
         return self.last_obs.copy(), info
+
+    def _advance_curriculum(self, robots: np.ndarray) -> None:
+        """Each robot of the index array one level up after an episode without a failure, one
+        down after a failure (none before its first episode); then the level's parameters."""
+        cfg, st = self.config, self.state
+        played = st.steps[robots] > 0
+        step = np.where(played, np.where(st.failed[robots], -1, 1), 0)
+        level = np.clip(self.curriculum_level[robots] + step, 0, cfg.curriculum_levels - 1)
+        self.curriculum_level[robots] = level
+        f = level / (cfg.curriculum_levels - 1)
+        for name, pair in (("beam_width", cfg.curriculum_beam_width),
+                           ("push_scale", cfg.curriculum_push_scale),
+                           ("speed_ceiling", cfg.curriculum_speed)):
+            if pair is not None:
+                getattr(self, name)[robots] = pair[0] + (pair[1] - pair[0]) * f
 
     # -- step ---------------------------------------------------------------------------------
     def check_actions(self, actions: Any) -> np.ndarray:
@@ -259,8 +289,10 @@ class HuskyBatch:
         failure = signals.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
                                         self.on_path)
         failure[diverged] = signals.DIVERGED
+        st.steps += 1
+        st.failed = failure > 0
         info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
-                            st.speed_command.copy())
+                            st.speed_command.copy(), self.curriculum_level.astype(np.float64))
         info["cost"][diverged] = 0.0
         st.previous_action = a.copy()
         self.measured = m
@@ -287,7 +319,7 @@ class HuskyBatch:
         cfg, st = self.config, self.state
         for i, t in zip(robots.tolist(), now.tolist()):
             rng = self.rngs[i]
-            st.speed_command[i] = rng.uniform(*cfg.speed_command)
+            st.speed_command[i] = rng.uniform(cfg.speed_command[0], self.speed_ceiling[i])
             if cfg.speed_command_interval is not None:
                 st.next_command[i] = t + rng.uniform(*cfg.speed_command_interval)
 
@@ -297,7 +329,7 @@ class HuskyBatch:
         t = self.measured.sim.time
         for i in np.flatnonzero(t >= st.next_push):
             rng = self.rngs[i]
-            magnitude = rng.uniform(*cfg.push_magnitude) * cfg.push_scale
+            magnitude = rng.uniform(*cfg.push_magnitude) * self.push_scale[i]
             st.push_force[i] = magnitude * rng.choice([-1.0, 1.0])
             st.push_ends[i] = t[i] + rng.uniform(*cfg.push_duration)
             st.next_push[i] = st.push_ends[i] + rng.uniform(*cfg.push_interval)

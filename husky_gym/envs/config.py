@@ -94,6 +94,21 @@ class EnvConfig:
     (as published); 0.011 is the assumed size for these 90 mm EDFs."""
     residual_scale: tuple[float, float, float] = (0.03, 0.03, 0.03)
     """Foot offset of action 1: (x, y, z) m in the hip frames, each in [0, 0.2]."""
+    curriculum_levels: int = 0
+    """Levels of a per-robot curriculum, 0 (none) or >= 2. Each robot starts at level 0; an
+    episode that ends without a failure moves it one level up, a failure one level down. The
+    ``curriculum_*`` pairs give a parameter at the first and the last level (linear between);
+    ``info["curriculum_level"]`` reports the level."""
+    curriculum_beam_width: Range | None = None
+    """Beam width at the first and the last curriculum level, m, each in (0, 2] (beam scene;
+    ``beam_width_range`` then scales it); None: ``beam_width`` at every level."""
+    curriculum_push_scale: Range | None = None
+    """``push_scale`` at the first and the last curriculum level, each >= 0; None:
+    ``push_scale`` at every level."""
+    curriculum_speed: Range | None = None
+    """Highest speed command at the first and the last curriculum level, m/s, each in
+    [``speed_command[0]``, 1]: commands are drawn from ``speed_command[0]`` up to it; None:
+    ``speed_command`` at every level."""
     speed_command: Range | None = None
     """Commanded forward speed, m/s, drawn per episode from this pair in (0, 1]; None: no
     command. With one, the observation ends with it (``speed_command``) and the ``tracking``
@@ -238,12 +253,45 @@ class EnvConfig:
         if self.speed_command_interval is not None:
             _range("speed_command_interval", self.speed_command_interval, low=0.0,
                    low_open=True)
+        self._check_curriculum()
         if self.scene != "beam" and self.beam_width_range != (1.0, 1.0):
             raise ValueError(f"beam_width_range needs scene='beam', got scene={self.scene!r}")
 
     @property
     def gait_name(self) -> str:
         return DEFAULT_GAIT[self.scene] if self.gait is None else self.gait
+
+    def _check_curriculum(self) -> None:
+        ranges = ("curriculum_beam_width", "curriculum_push_scale", "curriculum_speed")
+        if isinstance(self.curriculum_levels, bool) or not isinstance(
+                self.curriculum_levels, int) or self.curriculum_levels == 1 or \
+                self.curriculum_levels < 0:
+            raise ValueError("curriculum_levels must be 0 (no curriculum) or an integer >= 2, "
+                             f"got {self.curriculum_levels!r}")
+        given = [name for name in ranges if getattr(self, name) is not None]
+        if self.curriculum_levels and not given:
+            raise ValueError(f"curriculum_levels={self.curriculum_levels} needs at least one of "
+                             f"{list(ranges)}")
+        if given and not self.curriculum_levels:
+            raise ValueError(f"{given} need curriculum_levels >= 2, got 0")
+        if self.curriculum_beam_width is not None:
+            if self.scene != "beam":
+                raise ValueError("curriculum_beam_width needs scene='beam', got "
+                                 f"scene={self.scene!r}")
+            _pair("curriculum_beam_width", self.curriculum_beam_width)
+            for i, w in enumerate(self.curriculum_beam_width):
+                _number(f"curriculum_beam_width[{i}]", w, low=0.0, high=2.0, low_open=True)
+        if self.curriculum_push_scale is not None:
+            _pair("curriculum_push_scale", self.curriculum_push_scale)
+            for i, v in enumerate(self.curriculum_push_scale):
+                _number(f"curriculum_push_scale[{i}]", v, low=0.0)
+        if self.curriculum_speed is not None:
+            if self.speed_command is None:
+                raise ValueError("curriculum_speed needs a speed_command, got None")
+            _pair("curriculum_speed", self.curriculum_speed)
+            for i, v in enumerate(self.curriculum_speed):
+                _number(f"curriculum_speed[{i}]", v, low=self.speed_command[0],
+                        high=_MAX_SPEED_COMMAND_MPS)
 
     @property
     def has_speed_command(self) -> bool:
@@ -347,6 +395,11 @@ def _integer(name: str, value: object, low: int, high: int | None = None) -> Non
 def _vector(name: str, value: object, meaning: str) -> None:
     if not (isinstance(value, tuple) and len(value) == 3):
         raise ValueError(f"{name} must be 3 numbers {meaning}, got {value!r}")
+
+
+def _pair(name: str, value: object) -> None:
+    if not (isinstance(value, tuple) and len(value) == 2):
+        raise ValueError(f"{name} must be a pair (first level, last level), got {value!r}")
 
 
 def _range(name: str, value: object, low: float, low_open: bool = False) -> None:

@@ -99,7 +99,7 @@ def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
 
 def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.ndarray,
          thrust_command: np.ndarray, gait_rate: np.ndarray, failure: np.ndarray,
-         speed_command: np.ndarray) -> dict[str, Any]:
+         speed_command: np.ndarray, curriculum_level: np.ndarray) -> dict[str, Any]:
     """The info of N robots as a dict of (N, ...) arrays; every key on every step."""
     n = m.n
     out: dict[str, Any] = {key: (np.zeros(n) if terms is None else terms[name])
@@ -122,6 +122,7 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
         gait_phase=m.gait_phase,
         gait_rate=gait_rate,
         speed_command=speed_command,
+        curriculum_level=curriculum_level,
         stance=m.stance,
         servo_power_w=m.servo_power_w,
         servo_current_a=m.servo_current_a,
@@ -133,7 +134,8 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
 INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "roll", "yaw",
              "roll_error", "roll_error_rate", "cone_utilisation", "foot_slip",
              "foot_normal_force", "thrust", "thrust_command", "gait_phase", "gait_rate",
-             "speed_command", "stance", "servo_power_w", "servo_current_a", "failure")
+             "speed_command", "curriculum_level", "stance", "servo_power_w", "servo_current_a",
+             "failure")
 
 _CONE = ConeMetricParams()
 # What each term, failure and info key means: the one source of the docs' tables (a test holds
@@ -190,6 +192,8 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
                   "with ``speed_action``)"),
     "speed_command": ("()", "m/s", "commanded forward speed (``speed_command``); 0 without "
                       "a command"),
+    "curriculum_level": ("()", "-", "the robot's curriculum level (``curriculum_levels``); 0 "
+                         "without a curriculum"),
     "stance": ("(4,)", "bool", "feet the gait schedules in stance"),
     "servo_power_w": ("()", "W", "electrical power the 12 servos draw (copper loss, "
                       "mechanical power delivered, idle draw; ``dynamics.energy``)"),

@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import sync_envs_normalization
 from husky_gym.training import run_state
 
 # Scalars of the env's info averaged over each rollout and logged under "env/".
-_STEP_KEYS = ("roll", "roll_error", "cost", "x_velocity")
+_STEP_KEYS = ("roll", "roll_error", "cost", "x_velocity", "curriculum_level")
 
 
 class EnvSignalsCallback(BaseCallback):

@@ -1,0 +1,105 @@
+"""The per-robot curriculum: levels move with each robot's episodes and set its conditions."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import husky_gym  # noqa: F401
+
+CURRICULUM = {"curriculum_levels": 3, "curriculum_beam_width": (0.12, 0.06),
+              "curriculum_push_scale": (0.0, 2.0), "base_thrust": "pid",
+              "stance_width": 0.03}  # feet inside the narrowest beam from the start
+
+
+def _vec(n: int = 2, episode_steps: int = 20, **kwargs):
+    return gym.make_vec("HuskyNarrowPathPush-v2", num_envs=n, max_episode_steps=episode_steps,
+                        vectorization_mode="vector_entry_point", **{**CURRICULUM, **kwargs})
+
+
+def _zeros(env) -> np.ndarray:
+    return np.zeros((env.num_envs, *env.single_action_space.shape), dtype=np.float32)
+
+
+def test_levels_rise_with_completed_episodes_and_set_the_conditions() -> None:
+    env = _vec()
+    batch = env.unwrapped.batch
+    _, info = env.reset(seed=0)
+    assert info["curriculum_level"].tolist() == [0.0, 0.0]  # no episode yet
+    levels = []
+    for _ in range(3):
+        for _ in range(20):  # one whole episode: truncated at 20 steps, no failure
+            _, _, terminated, truncated, info = env.step(_zeros(env))
+            assert not terminated.any()
+        assert truncated.all()
+        levels.append(info["curriculum_level"].tolist())
+    assert levels == [[1.0, 1.0], [2.0, 2.0], [2.0, 2.0]]  # up to the last level, kept there
+    np.testing.assert_allclose(batch.push_scale, [2.0, 2.0])
+    np.testing.assert_allclose(batch.sim.beam_width(), [0.06, 0.06])
+    batch.curriculum_level[:] = 1
+    env.step(_zeros(env))
+    env.reset(options={"reset_mask": np.array([True, False])})  # an episode cut short counts
+    assert batch.curriculum_level.tolist() == [2, 1]
+    np.testing.assert_allclose(batch.push_scale, [2.0, 2.0])  # robot 1 keeps its conditions
+
+
+def test_a_failure_moves_the_robot_down_one_level() -> None:
+    env = _vec(min_trunk_clearance=1.0)  # every first step fails (trunk_low)
+    batch = env.unwrapped.batch
+    env.reset(seed=0)
+    batch.curriculum_level[:] = 2
+    _, _, terminated, _, info = env.step(_zeros(env))
+    assert terminated.all() and info["curriculum_level"].tolist() == [1.0, 1.0]
+    np.testing.assert_allclose(batch.push_scale, [1.0, 1.0])
+    np.testing.assert_allclose(batch.sim.beam_width(), [0.09, 0.09])
+    for _ in range(3):
+        env.step(_zeros(env))
+    assert batch.curriculum_level.tolist() == [0, 0]  # and not below the first
+
+
+def test_the_speed_ceiling_follows_the_level() -> None:
+    env = gym.make_vec("HuskyNarrowPathSpeed-v0", num_envs=4, max_episode_steps=10,
+                       vectorization_mode="vector_entry_point", base_thrust="pid",
+                       speed_command_interval=None, curriculum_levels=2,
+                       curriculum_speed=(0.15, 0.4))
+    batch = env.unwrapped.batch
+    _, info = env.reset(seed=0)
+    assert (info["speed_command"] <= 0.15).all() and (info["speed_command"] >= 0.1).all()
+    for _ in range(10):
+        _, _, terminated, _, info = env.step(_zeros(env))
+    assert not terminated.any() and batch.speed_ceiling.tolist() == [0.4] * 4
+    assert (info["speed_command"] <= 0.4).all()
+
+
+def test_without_a_curriculum_nothing_moves() -> None:
+    env = gym.make_vec("HuskyNarrowPathPush-v2", num_envs=2, max_episode_steps=5,
+                       vectorization_mode="vector_entry_point", base_thrust="pid")
+    env.reset(seed=0)
+    for _ in range(12):
+        _, _, _, _, info = env.step(_zeros(env))
+    assert info["curriculum_level"].tolist() == [0.0, 0.0]
+    assert env.unwrapped.batch.push_scale.tolist() == [1.0, 1.0]
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [
+    ({"curriculum_levels": 1, "curriculum_push_scale": (0.0, 1.0)}, "curriculum_levels"),
+    ({"curriculum_levels": -2, "curriculum_push_scale": (0.0, 1.0)}, "curriculum_levels"),
+    ({"curriculum_levels": True, "curriculum_push_scale": (0.0, 1.0)}, "curriculum_levels"),
+    ({"curriculum_levels": 3}, "curriculum_levels"),
+    ({"curriculum_push_scale": (0.0, 1.0)}, "curriculum_levels"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (-1.0, 1.0)}, "curriculum_push_scale"),
+    ({"curriculum_levels": 3, "curriculum_beam_width": (0.1, 0.0)}, "curriculum_beam_width"),
+    ({"curriculum_levels": 3, "curriculum_beam_width": (0.1,)}, "curriculum_beam_width"),
+    ({"curriculum_levels": 3, "curriculum_speed": (0.1, 0.3)}, "curriculum_speed"),
+])
+def test_bad_curriculum_kwargs_fail_clearly(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        gym.make("HuskyNarrowPathPush-v2", **kwargs)
+
+
+def test_a_beam_curriculum_needs_the_beam() -> None:
+    with pytest.raises(ValueError, match="curriculum_beam_width"):
+        gym.make("HuskyWalk-v1", curriculum_levels=2, curriculum_beam_width=(0.1, 0.05))
+    with pytest.raises(ValueError, match="curriculum_speed"):
+        gym.make("HuskyNarrowPathSpeed-v0", curriculum_levels=2, curriculum_speed=(0.05, 0.3))
