@@ -11,8 +11,8 @@ kwargs that change what the agent observes or what its actions do (``base_thrust
 ``action_mode``, ``residual_scale``, ``frame_skip``, ``gait``, ...) warn with an
 ``EnvMismatchWarning`` naming each difference. Kwargs that evaluation sets on purpose do not
 warn: randomisation ranges (``*_range``), pushes (``push_*``), observation and reset noise,
-reward weights and termination limits (they score an episode; the agent never sees them) and
-rendering. A model zip outside a run folder carries no env record and is checked on spaces only.
+reward weights and termination limits (they score an episode; the agent never sees them),
+speed commands (observed), the curriculum (``curriculum_*``) and rendering. A model zip outside a run folder carries no env record and is checked on spaces only.
 """
 
 from __future__ import annotations
@@ -42,6 +42,8 @@ _EVALUATION_KWARGS = frozenset({
     "healthy_reward",  # the reward weights end in _weight
     "max_roll", "min_trunk_clearance", "max_trunk_rise",
     "render_mode", "width", "height", "camera_name",
+    # the commanded speeds an evaluation asks for (the agent observes the command)
+    "speed_command", "speed_command_interval", "tracking_sigma",
 })
 
 
@@ -51,7 +53,7 @@ class EnvMismatchWarning(UserWarning):
 
 def _is_evaluation_kwarg(name: str) -> bool:
     return (name in _EVALUATION_KWARGS or name.endswith("_range") or name.startswith("push_")
-            or name.endswith("_weight"))
+            or name.endswith("_weight") or name.startswith("curriculum_"))
 
 
 def run_folder(path: Path) -> Path:
