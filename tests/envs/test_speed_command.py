@@ -92,3 +92,22 @@ def test_robot_k_of_a_batch_gets_the_single_envs_commands() -> None:
 def test_bad_speed_kwargs_fail_clearly(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         gym.make("HuskyNarrowPath-v1", **kwargs)
+
+
+def test_mpc_erg_scales_the_clock_of_the_commanded_speed() -> None:
+    from husky_gym import policies
+    from husky_gym.policies.erg import CLOCK_FOR_SPEED, clock_for_speed
+
+    clocks, speeds = np.array(CLOCK_FOR_SPEED).T
+    assert np.all(np.diff(speeds) > 0) and clock_for_speed(0.185) == 1.0
+    assert clock_for_speed(0.453) == 1.5 and clock_for_speed(0.05) == 0.5  # held at the ends
+    env = gym.make(ID, speed_command=(0.3, 0.3), speed_command_interval=None)
+    policy = policies.make("mpc+erg", env)
+    obs, info = env.reset(seed=0)
+    policy.reset(0)
+    for _ in range(50):
+        action = policy.act(obs, info)
+        v = policy.governor.v
+        assert action[-1] == pytest.approx(v * float(clock_for_speed(0.3)) - 1.0)
+        obs, _, terminated, _, info = env.step(action)
+        assert not terminated
