@@ -53,12 +53,23 @@ HuskyNarrowPathPush-v2:
   n_envs: 16
   n_steps: 128
 
-# The push recipe on the speed-command task: the clock action must be learned too.
+# The push recipe on the speed-command task, the clock action learned too: twice the tracking
+# reward and twice the cone cost of the push recipe (the shipped ppo-narrowpath-speed; the
+# sweep of both weights is on docs/environments/HuskyNarrowPathSpeed-v0.md).
 HuskyNarrowPathSpeed-v0:
   <<: *push
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 2e6
   n_envs: 16
   n_steps: 128
+  env_kwargs:
+    base_thrust: mpc
+    cone_cost_weight: 1.0
+    tracking_reward_weight: 2.0
+    friction_range: [0.7, 1.3]
+    trunk_mass_range: [0.9, 1.1]
+    thrust_gain_range: [0.9, 1.1]
+    beam_width_range: [0.9, 1.1]
+    residual_scale: [0.01, 0.01, 0.01]
 
 # The ids as released (their observation's previous_action lags one step) train as their newer
 # versions; HuskyNarrowPathPush-v0 as the narrow path.

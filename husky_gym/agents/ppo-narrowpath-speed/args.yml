@@ -1,0 +1,20 @@
+env: HuskyNarrowPathSpeed-v0
+algo: ppo
+timesteps: 2000000
+n_envs: null
+vec_env: native
+seed: 0
+env_kwargs:
+  tracking_reward_weight: 2.0
+  cone_cost_weight: 1.0
+hyperparams: null
+run_dir: runs/speed4
+resume: null
+device: auto
+threads: 1
+eval_freq: 200000
+eval_episodes: 10
+checkpoint_freq: 50000
+progress_bar: false
+verbose: 0
+sim_threads: 1
