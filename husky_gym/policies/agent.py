@@ -12,7 +12,8 @@ kwargs that change what the agent observes or what its actions do (``base_thrust
 ``EnvMismatchWarning`` naming each difference. Kwargs that evaluation sets on purpose do not
 warn: randomisation ranges (``*_range``), pushes (``push_*``), observation and reset noise,
 reward weights and termination limits (they score an episode; the agent never sees them),
-speed commands (observed), the curriculum (``curriculum_*``) and rendering. A model zip outside a run folder carries no env record and is checked on spaces only.
+speed commands (observed), the curriculum (``curriculum_*``) and rendering. A model zip
+outside a run folder carries no env record and is checked on spaces only.
 """
 
 from __future__ import annotations
