@@ -9,7 +9,7 @@ STAMP := $(VENV)/.husky-gym-installed
 DOCS_STAMP := $(VENV)/.husky-gym-docs-installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint docs setup clean
+.PHONY: demo test test-ray lint docs setup clean
 
 setup: $(STAMP)
 
@@ -49,6 +49,25 @@ test: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 	$(PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
+# The RLlib backend (train.py --backend rllib) in a venv of its own: ray[rllib] pins gymnasium
+# (1.2.2 for Ray 2.61), the low end of the range the package declares, while .venv has the
+# newest. The fast suite runs there too, RLlib's tests included (a local Ray cluster with two
+# EnvRunners, one killed mid-run), so the package, its tests and SB3 are checked at both ends.
+RAY_VENV ?= .venv-ray
+RAY_PY := $(RAY_VENV)/bin/python
+RAY_STAMP := $(RAY_VENV)/.husky-gym-installed
+
+$(RAY_STAMP): pyproject.toml
+	test -x $(RAY_PY) || $(PYTHON) -m venv $(RAY_VENV)
+	$(RAY_PY) -m pip install --quiet --upgrade pip
+	$(RAY_PY) -m pip install --quiet "$(TORCH_SPEC)"
+	$(RAY_PY) -m pip install --quiet -e ".[test,ray]"
+	touch $(RAY_STAMP)
+
+test-ray: $(RAY_STAMP)
+	$(RAY_PY) -c "import gymnasium, ray; print('gymnasium', gymnasium.__version__, 'ray', ray.__version__)"
+	$(RAY_PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
 # The documentation site: the docs extra, then MkDocs with --strict (broken links, missing pages
 # and undocumented markers fail); the site lands in site/.
 docs: $(DOCS_STAMP)
@@ -62,4 +81,4 @@ lint: $(STAMP)
 	$(PY) -m ruff check husky_gym tests benchmarks train.py evaluate.py
 
 clean:
-	rm -rf $(VENV) results site *.egg-info
+	rm -rf $(VENV) $(RAY_VENV) results site *.egg-info

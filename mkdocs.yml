@@ -84,6 +84,7 @@ nav:
   - The lab set-up: lab-setup.md
   - What is physically possible: physics-limits.md
   - Training and evaluation: training.md
+  - Training beyond one machine: distributed.md
   - Results:
       - results/index.md
       - Tuning and design measurements: results/tuning.md

@@ -29,19 +29,19 @@ BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
 def allowed_names() -> str:
     """What a policy name may be, in words, for error messages."""
     return (f"a baseline {sorted(BASELINES)}, a shipped agent {sorted(shipped_agents())}, "
-            "a run folder or a model .zip")
+            "a run folder or a model .zip (or an exported TorchScript actor .pt)")
 
 
 def check_name(name: Any, argument: str = "name") -> str:
     """``name`` as a string if it can name a policy (a baseline, a shipped agent, an existing run
-    folder or a path ending in .zip), else a ValueError naming ``argument`` and what is allowed.
-    Path objects are accepted as paths."""
+    folder or a path ending in .zip or .pt), else a ValueError naming ``argument`` and what is
+    allowed. Path objects are accepted as paths."""
     if isinstance(name, os.PathLike):
         name = os.fspath(name)
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"{argument} must be a non-empty policy name: {allowed_names()}; "
                          f"got {name!r}")
-    if name in BASELINES or name in shipped_agents() or name.endswith(".zip") \
+    if name in BASELINES or name in shipped_agents() or name.endswith((".zip", ".pt")) \
             or Path(name).is_dir():
         return name
     if "/" in name or os.sep in name:
@@ -51,13 +51,19 @@ def check_name(name: Any, argument: str = "name") -> str:
 
 
 def make(name: str | os.PathLike, env: gym.Env) -> Policy:
-    """A policy for ``env``: a baseline or shipped agent by name, or a trained agent by run
-    folder or model zip. A trained agent compares ``env`` (its id and ``config``) with the env
-    it was trained on: different spaces raise a ValueError, other differences that change
-    what the agent sees or does warn (``husky_gym.policies.agent.EnvMismatchWarning``)."""
+    """A policy for ``env``: a baseline or shipped agent by name, a trained agent by run
+    folder or model zip, or an exported TorchScript actor (``husky_gym.policies.exported``: a
+    ``.pt`` file, or a run folder of the RLlib backend). A trained agent compares ``env`` (its
+    id and ``config``) with the env it was trained on: different spaces raise a ValueError,
+    other differences that change what the agent sees or does warn
+    (``husky_gym.policies.agent.EnvMismatchWarning``)."""
     name = check_name(name)
     if name in BASELINES:
         return BASELINES[name](env)
+    from husky_gym.policies.exported import ExportedPolicy, actor_path
+
+    if actor_path(name) is not None:
+        return ExportedPolicy.load(name, env)
     from husky_gym.policies.agent import AgentPolicy
 
     return AgentPolicy.load(name, env)

@@ -54,9 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
     p.add_argument("--policies", nargs="+", default=["open-loop", "pid"], type=_policy_name,
                    help=f"baseline names ({', '.join(BASELINES)}; the +erg ones on envs with "
-                        "speed_action=True), shipped agents, run folders (their best model) or "
-                        "model zips; the observation statistics saved beside a model are "
-                        "applied")
+                        "speed_action=True), shipped agents, run folders (their best model), "
+                        "model zips or exported TorchScript actors (.pt; an RLlib run folder "
+                        "gives its best_actor.pt); the observation statistics saved beside a "
+                        "model are applied")
     p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v1"],
                    help="env ids; every policy runs on each")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",

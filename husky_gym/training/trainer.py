@@ -42,6 +42,8 @@ RUN_INDEPENDENT = ("vec_env", "sim_threads", "device", "threads", "progress_bar"
 _COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads",
            "sim_threads")
 VEC_ENVS = ("native", "dummy", "subproc")
+BACKENDS = ("sb3", "rllib")
+_RLLIB_FLAGS = ("num_env_runners", "envs_per_runner", "num_learners", "address")
 _MAX_EVAL_ROBOTS = 16
 PROGRESS_INTERVAL_S = 20.0  # seconds between progress lines when the progress bar is off
 _EVAL_SEED_OFFSET = 10_000
@@ -181,6 +183,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", type=int, default=1,
                    help="0: quiet, 1 (default): evaluations and new best models, 2: also "
                         "checkpoints")
+    p.add_argument("--backend", default="sb3", choices=BACKENDS,
+                   help="sb3 (default): stable-baselines3 in this process; rllib: PPO from Ray "
+                        "RLlib, sampling in EnvRunner processes on this machine or a Ray "
+                        "cluster (the ray extra; docs/distributed.md)")
+    rllib = p.add_argument_group("RLlib backend (--backend rllib)")
+    rllib.add_argument("--num-env-runners", type=_seed, default=None,
+                       help="RLlib EnvRunner processes that sample, each with one native vector "
+                            "env (default 2; 0: sample in this process)")
+    rllib.add_argument("--envs-per-runner", type=_count, default=None,
+                       help="robots in each EnvRunner's vector env (default: the hyperparameter "
+                            "file's n_envs spread over the runners)")
+    rllib.add_argument("--num-learners", type=_seed, default=None,
+                       help="RLlib Learner processes updating the policy data-parallel "
+                            "(default 0: learn in this process)")
+    rllib.add_argument("--address", default=None, metavar="HOST:PORT",
+                       help="a running Ray cluster to join (ray start --head prints it; auto: "
+                            "the one on this machine); default: start Ray on this machine")
     return p
 
 
@@ -839,6 +858,15 @@ def _plain(value: Any) -> Any:
 
 
 def main(argv: list[str] | None = None) -> None:
+    namespace = build_parser().parse_args(argv)
+    from husky_gym.training import rllib_backend
+
+    if namespace.backend == "rllib" or rllib_backend.is_rllib_run(namespace.resume):
+        rllib_backend.main(namespace)  # train.py --backend rllib; docs/distributed.md
+        return
+    given = [f"--{n.replace('_', '-')}" for n in _RLLIB_FLAGS if getattr(namespace, n) is not None]
+    if given:
+        sys.exit(f"train.py: error: {', '.join(given)} apply to --backend rllib only")
     args = parse_args(argv)
     try:
         run = train(args)
