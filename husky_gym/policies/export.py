@@ -167,11 +167,13 @@ def _actor_net(model: Any) -> tuple[nn.Module, bool, str]:
     return net, squash, algo
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """A value as JSON holds it: numpy arrays and scalars as lists and numbers, tuples as
+    lists, keys as strings, anything else as its repr."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):
@@ -203,15 +205,15 @@ def build_module(agent: AgentPolicy, env_id: str, env_kwargs: dict[str, Any],
         "algo": algo,
         "source": agent.name,
         "env_id": env_id,
-        "env_kwargs": _jsonable(env_kwargs),
+        "env_kwargs": jsonable(env_kwargs),
         "obs_dim": obs_dim,
         "action_dim": int(space.shape[0]),
-        "action_low": _jsonable(space.low),
-        "action_high": _jsonable(space.high),
-        "observation_low": _jsonable(obs_low),
-        "observation_high": _jsonable(obs_high),
-        "observation_structure": _jsonable(structure),
-        "observation_units": _jsonable(units),
+        "action_low": jsonable(space.low),
+        "action_high": jsonable(space.high),
+        "observation_low": jsonable(obs_low),
+        "observation_high": jsonable(obs_high),
+        "observation_structure": jsonable(structure),
+        "observation_units": jsonable(units),
         "normalised": agent.obs_mean is not None,
         "clip_obs": float(agent.clip_obs),
         "input": "obs: float32 (batch, obs_dim), in the env's layout and units, clipped to "

@@ -390,7 +390,7 @@ def actor_module(algo: Any, env_id: str, env_kwargs: dict[str, Any], source: str
     import torch
     from torch import nn
 
-    from husky_gym.policies.export import FORMAT_VERSION, DeployedActor
+    from husky_gym.policies.export import FORMAT_VERSION, DeployedActor, jsonable
 
     module = algo.get_module()
     layers = [copy.deepcopy(module.encoder.actor_encoder.net.mlp),
@@ -416,11 +416,11 @@ def actor_module(algo: Any, env_id: str, env_kwargs: dict[str, Any], source: str
     metadata = {
         "format_version": FORMAT_VERSION, "format": "torchscript", "algo": "PPO",
         "backend": "rllib", "source": source, "env_id": env_id,
-        "env_kwargs": _jsonable(env_kwargs), "obs_dim": obs_dim,
+        "env_kwargs": jsonable(env_kwargs), "obs_dim": obs_dim,
         "action_dim": int(space.shape[0]), "action_low": space.low.tolist(),
         "action_high": space.high.tolist(), "observation_low": obs_low.tolist(),
-        "observation_high": obs_high.tolist(), "observation_structure": _jsonable(structure),
-        "observation_units": _jsonable(units), "normalised": stats is not None,
+        "observation_high": obs_high.tolist(), "observation_structure": jsonable(structure),
+        "observation_units": jsonable(units), "normalised": stats is not None,
         "clip_obs": clip,
         "input": "obs: float32 (batch, obs_dim), in the env's layout and units, clipped to "
                  "observation_low/high as the env does",
@@ -444,20 +444,6 @@ def save_actor(module: Any, path: Path) -> None:
     torch.jit.save(torch.jit.script(module), buffer,
                    _extra_files={METADATA_FILE: module.metadata_json})
     run_state.atomic_write(path, lambda f: f.write(buffer.getvalue()))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return repr(value)
 
 
 def evaluate_actor(module: Any, env_id: str, env_kwargs: dict[str, Any], seeds: list[int],
