@@ -52,6 +52,23 @@ class EnvMismatchWarning(UserWarning):
     """A trained agent is made for an env configured unlike the env it was trained on."""
 
 
+def check_fit(kind: str, name: str, mismatched: list[str], differences: list[str]) -> None:
+    """For a trained ``kind`` ("agent", "actor") called ``name``: a ValueError for spaces that
+    do not fit (``mismatched``), naming the differences from its training env; an
+    ``EnvMismatchWarning`` for differences alone."""
+    if mismatched:
+        why = ("; ".join(differences) if differences
+               else "it was trained on another env or action_mode")
+        raise ValueError(f"{name}: {'; '.join(mismatched)}, so it cannot act on this env. "
+                         f"Differences from its training env: {why}")
+    if differences:
+        warnings.warn(f"{kind} {name} is made for an env unlike the one it was trained on: "
+                      f"{'; '.join(differences)}. What it observes or what its actions do "
+                      "may differ here and its episodes may fail; make the env with the "
+                      "run's env id (args.yml) and env kwargs (config.yml) to evaluate it "
+                      "as trained.", EnvMismatchWarning, stacklevel=2)
+
+
 def _is_evaluation_kwarg(name: str) -> bool:
     return (name in _EVALUATION_KWARGS or name.endswith("_range") or name.startswith("push_")
             or name.endswith("_weight") or name.startswith("curriculum_"))
@@ -208,17 +225,7 @@ class AgentPolicy:
                                                  ("action", model.action_space,
                                                   env.action_space))
                       if theirs.shape != ours.shape]
-        if mismatched:
-            why = ("; ".join(differences) if differences
-                   else "it was trained on another env or action_mode")
-            raise ValueError(f"{name}: {'; '.join(mismatched)}, so it cannot act on this env. "
-                             f"Differences from its training env: {why}")
-        if differences:
-            warnings.warn(f"agent {name} is made for an env unlike the one it was trained on: "
-                          f"{'; '.join(differences)}. What it observes or what its actions do "
-                          "may differ here and its episodes may fail; make the env with the "
-                          "run's env id (args.yml) and env kwargs (config.yml) to evaluate it "
-                          "as trained.", EnvMismatchWarning, stacklevel=1)
+        check_fit("agent", name, mismatched, differences)
         self.obs_mean, self.obs_var = obs_mean, obs_var
         self.clip_obs, self.epsilon = clip_obs, epsilon
 

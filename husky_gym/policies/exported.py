@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -58,18 +57,9 @@ class ExportedPolicy:
                                                  ("action", metadata.get("action_dim"),
                                                   action_dim))
                       if theirs is not None and int(theirs) != ours]
-        if mismatched:
-            why = ("; ".join(differences) if differences
-                   else "it was trained on another env or action_mode")
-            raise ValueError(f"{name}: {'; '.join(mismatched)}, so it cannot act on this env. "
-                             f"Differences from its training env: {why}")
-        if differences:
-            from husky_gym.policies.agent import EnvMismatchWarning
+        from husky_gym.policies.agent import check_fit
 
-            warnings.warn(f"actor {name} is made for an env unlike the one it was trained on: "
-                          f"{'; '.join(differences)}. Make the env with the run's env id "
-                          "(args.yml) and env kwargs (config.yml) to evaluate it as trained.",
-                          EnvMismatchWarning, stacklevel=1)
+        check_fit("actor", name, mismatched, differences)
 
     @classmethod
     def load(cls, name: str | os.PathLike, env: gym.Env) -> ExportedPolicy:
