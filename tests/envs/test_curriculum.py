@@ -103,3 +103,14 @@ def test_a_beam_curriculum_needs_the_beam() -> None:
         gym.make("HuskyWalk-v1", curriculum_levels=2, curriculum_beam_width=(0.1, 0.05))
     with pytest.raises(ValueError, match="curriculum_speed"):
         gym.make("HuskyNarrowPathSpeed-v0", curriculum_levels=2, curriculum_speed=(0.05, 0.3))
+
+
+def test_evaluation_leaves_a_trained_curriculum_out(monkeypatch) -> None:
+    from husky_gym.training.evaluation import EnvSpec, runner
+
+    trained = {"base_thrust": "mpc", "curriculum_levels": 5,
+               "curriculum_push_scale": (1.0, 2.0), "curriculum_beam_width": (0.1, 0.08)}
+    monkeypatch.setattr(runner, "_training_kwargs", lambda name: dict(trained))
+    kwargs = runner.env_kwargs_for("ppo-narrowpath-push-v2",
+                                   EnvSpec("HuskyNarrowPathPush-v2", {"push_scale": 2.0}))
+    assert kwargs == {"base_thrust": "mpc", "push_scale": 2.0}

@@ -231,11 +231,14 @@ def run_batch(vec_env: Any, policy: Any, seeds: list[int], name: str | None = No
 
 def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
     """A trained agent meets the env as it was trained (its action mode, base thrust...), then
-    the evaluation's own kwargs on top (pushes, friction...)."""
+    the evaluation's own kwargs on top (pushes, friction...). A training curriculum stays out:
+    it would move each robot's beam width, pushes and commands away from what the evaluation
+    sets."""
     from husky_gym import policies
 
     name = policies.check_name(name)
     kwargs = {} if name in policies.BASELINES else _training_kwargs(name)
+    kwargs = {k: v for k, v in kwargs.items() if not k.startswith("curriculum_")}
     return {**kwargs, **spec.kwargs}
 
 
