@@ -1,6 +1,7 @@
 """Env steps per second of the batched Husky envs against the physics limit, and Ant-v5 beside.
 
     python benchmarks/env_step_rate.py [--robots 1 16 64 256] [--steps 20000] [--repeats 3]
+        [--ids HuskyNarrowPath-v1] [--bases none]
 
 For each id (HuskyNarrowPath-v1, HuskyNarrowPathPush-v2), base thrust (none, mpc) and number of
 robots N: aggregate env steps/s (N robots x steps / wall time; N = 1 is ``gym.make``, N > 1
@@ -67,14 +68,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="robot steps per repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--ids", nargs="+", default=list(ENVS), help="env ids to time")
+    parser.add_argument("--bases", nargs="+", default=["none", "mpc"],
+                        help="base thrust controllers to time")
     args = parser.parse_args()
 
     beam = build_model(RobotParams(), SceneParams(name="beam"))
     mj_s = 1.0 / steps_per_second(beam, 20_000, 5)
     print(f"bare mj_step, beam model, one thread: {mj_s * 1e6:.1f} us")
     print(f"{'env':<24} {'base':<5} {'N':>4} {'threads':>7} {'steps/s':>9} {'ratio':>6}")
-    for env_id in ENVS:
-        for base in ("none", "mpc"):
+    for env_id in args.ids:
+        for base in args.bases:
             for n in args.robots:
                 for threads in (args.threads if n > 1 else [1]):
                     if n == 1:

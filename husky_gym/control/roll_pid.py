@@ -88,19 +88,6 @@ def inverted_pendulum_roll_rate(com_world: object, com_velocity: object, support
     return float(rate) if com.ndim == 1 else rate
 
 
-def _stance_mean(x: np.ndarray, stance: np.ndarray, count: np.ndarray,
-                 start: float) -> np.ndarray:
-    """(N, 3) mean of the rows of x (N, 4, 3) where stance (N, 4) is True; count (N, 1) of them.
-
-    The selected rows are added to ``start`` in leg order, then divided by the count; the
-    others enter as -0.0, which leaves any sum unchanged. ``start`` -0.0 sums from the first
-    selected row (a float loop), +0.0 as numpy's sum does: they differ only in the sign of an
-    all-zero sum.
-    """
-    a = np.where(stance[:, :, None], x, -0.0)
-    return (start + a[:, 0] + a[:, 1] + a[:, 2] + a[:, 3]) / count
-
-
 def support_lean(com_world: object, com_velocity: object, feet_world: object,
                  feet_velocity: object, stance: object) -> tuple[np.ndarray, np.ndarray]:
     """Inverted-pendulum roll about the scheduled support feet and its rate, per robot.
@@ -128,14 +115,33 @@ def support_lean(com_world: object, com_velocity: object, feet_world: object,
     if on.shape != (n, N_FEET) or on.dtype != bool:
         raise ValueError(f"stance must be booleans of shape {(n, N_FEET)}, "
                          f"got {on.dtype} of shape {on.shape}")
-    on = on | ~on.any(axis=1, keepdims=True)
-    count = on.sum(axis=1, keepdims=True, dtype=float)
-    # The support point summed as a float loop would, its velocity as ndarray.mean(axis=0)
-    # does: the rounding of the single-robot lean, signed zeros included.
-    d = com - _stance_mean(feet, on, count, -0.0)
-    v = com_v - _stance_mean(feet_v, on, count, 0.0)
-    dy, dz = d[:, 1], d[:, 2]
-    return _lean(dy, dz), _lean_rate(dy, dz, v[:, 1], v[:, 2])
+    return support_lean_of_motion(np.stack([com, com_v], axis=1),
+                                  np.stack([feet, feet_v], axis=1), on)
+
+
+# Where the support point's sums start: its position as a float loop sums (from the first
+# selected foot), its velocity as ndarray.mean(axis=0) does (from +0.0); they differ only in
+# the sign of an all-zero sum.
+_SUPPORT_SUM_START = np.array([-0.0, 0.0])[:, None]
+
+
+def support_lean_of_motion(com_motion: np.ndarray, feet_motion: np.ndarray,
+                           stance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``support_lean`` of finite inputs of the right shapes, positions and velocities side by
+    side: com_motion (N, 2, 3) the CoM's position and velocity, feet_motion (N, 2, 4, 3) the
+    feet's, stance (N, 4) bool.
+
+    The support point and its velocity are the means of the stance feet's rows, added to their
+    starts in leg order and divided by the count; the other feet enter as -0.0, which leaves
+    any sum unchanged: the rounding of the single-robot lean, signed zeros included.
+    """
+    on = stance | ~stance.any(axis=1, keepdims=True)
+    count = on.sum(axis=1, dtype=float)[:, None, None]
+    a = np.where(on[:, None, :, None], feet_motion, -0.0)
+    support = (_SUPPORT_SUM_START + a[:, :, 0] + a[:, :, 1] + a[:, :, 2] + a[:, :, 3]) / count
+    d = com_motion - support  # (N, 2, 3): the lever, support to CoM, and its rate
+    dy, dz = d[:, 0, 1], d[:, 0, 2]
+    return _lean(dy, dz), _lean_rate(dy, dz, d[:, 1, 1], d[:, 1, 2])
 
 
 @dataclass(frozen=True)

@@ -207,11 +207,20 @@ def cone_metrics(
     p = ConeMetricParams() if params is None else params
     normal = _normal(normal_n)
     shape = normal.shape
-    t_mag = _tangential_magnitude(tangential_n, shape)
-    friction = _friction(mu, shape)
-    v = _velocities(foot_velocity_world, shape)
-    in_contact, u = _utilisation(normal, t_mag, friction, p.min_normal_n)
-    slip = _slip(v, in_contact)
+    return cone_metrics_of_magnitudes(normal, _tangential_magnitude(tangential_n, shape),
+                                      _velocities(foot_velocity_world, shape),
+                                      _friction(mu, shape), p)
+
+
+def cone_metrics_of_magnitudes(normal_n: np.ndarray, tangential_n: np.ndarray,
+                               foot_velocity_world: np.ndarray, mu: float | np.ndarray,
+                               params: ConeMetricParams) -> ConeMetrics:
+    """``cone_metrics`` of finite arrays: normal forces and tangential force magnitudes of one
+    shape, velocities of that shape + (3,), and mu a number or an array that broadcasts against
+    the forces ((N, 1) per robot)."""
+    p = params
+    in_contact, u = _utilisation(normal_n, tangential_n, mu, p.min_normal_n)
+    slip = _slip(foot_velocity_world, in_contact)
     margin = p.utilisation_margin
     # Where the ramp is -0.0 the cost is still +0.0: the slip part added is never -0.0.
     ramp = np.minimum(np.maximum((u - margin) / (1.0 - margin), 0.0), 1.0)

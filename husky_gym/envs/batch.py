@@ -268,32 +268,30 @@ class HuskyBatch:
 
         fresh = self._measure()
         diverged = fresh.sim.diverged
+        any_diverged = bool(diverged.any())
         m = fresh.where(~diverged, self.measured)
         shown = st.previous_action if cfg.previous_action_delay else a
-        kept = np.flatnonzero(~diverged)
-        noise = self._noise(kept)
-        if noise is not None and len(kept) < self.n:
-            drawn, noise = noise, np.zeros((self.n, self.layout.size))
-            noise[kept] = drawn
-        obs = signals.observation(m, shown, self.layout, noise, st.speed_command)
-        obs[diverged] = self.last_obs[diverged]
+        obs = signals.observation(m, shown, self.layout, self._step_noise(diverged),
+                                  st.speed_command)
         x_velocity = (m.sim.trunk_position[:, 0]
                       - self.measured.sim.trunk_position[:, 0]) / self.dt
-        x_velocity[diverged] = 0.0
         terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg,
                                      st.speed_command)
-        if diverged.any():
-            for value in terms.values():
-                value[diverged] = 0.0
-        reward = signals.total_reward(terms)
         failure = signals.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
                                         self.on_path)
-        failure[diverged] = signals.DIVERGED
+        if any_diverged:  # a diverged robot shows its last state, earns nothing, fails
+            obs[diverged] = self.last_obs[diverged]
+            x_velocity[diverged] = 0.0
+            for value in terms.values():
+                value[diverged] = 0.0
+            failure[diverged] = signals.DIVERGED
+        reward = signals.total_reward(terms)
         st.steps += 1
         st.failed = failure > 0
         info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
                             st.speed_command.copy(), self.curriculum_level.astype(np.float64))
-        info["cost"][diverged] = 0.0
+        if any_diverged:
+            info["cost"][diverged] = 0.0
         st.previous_action = a.copy()
         self.measured = m
         self.last_obs = obs
@@ -363,6 +361,18 @@ class HuskyBatch:
         return measure(self.sim.read(robots), self.pipeline.phase[robots],
                        self.pipeline.stance[robots], self._mu[robots], self.max_thrust,
                        self.on_path, self.cone_params, self.robot.servo)
+
+    def _step_noise(self, diverged: np.ndarray) -> np.ndarray | None:
+        """(N, obs size) observation noise of a step, drawn for the robots that did not diverge
+        (zero rows for those that did); None without noise."""
+        if self.config.observation_noise_scale <= 0:
+            return None
+        kept = np.flatnonzero(~diverged)
+        noise = self._noise(kept)
+        if len(kept) < self.n:
+            drawn, noise = noise, np.zeros((self.n, self.layout.size))
+            noise[kept] = drawn
+        return noise
 
     def _noise(self, robots: np.ndarray) -> np.ndarray | None:
         """(len(robots), obs size) observation noise of the robots of the index array, each

@@ -13,9 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from husky_gym.control.protocol import BalanceInput
-from husky_gym.control.roll_pid import support_lean
+from husky_gym.control.roll_pid import support_lean_of_motion
 from husky_gym.dynamics.energy import servo_power
-from husky_gym.dynamics.friction import ConeMetricParams, ConeMetrics, cone_metrics
+from husky_gym.dynamics.friction import (
+    ConeMetricParams,
+    ConeMetrics,
+    cone_metrics_of_magnitudes,
+)
 from husky_gym.robot.params import ServoParams
 from husky_gym.sim.batch import SimReading
 
@@ -84,11 +88,13 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
     pose (the centre line is world y = 0, heading is the trunk's yaw); ``servo`` holds the
     servos' electrical parameters.
     """
-    cone = cone_metrics(reading.foot_normal, reading.foot_tangential, reading.foot_velocities,
-                        mu, cone_params)
-    roll_error, roll_error_rate = support_lean(reading.com_position, reading.com_velocity,
-                                               reading.foot_positions, reading.foot_velocities,
-                                               stance)
+    # The reading is checked already (a diverged robot's row is not used); its tangential
+    # forces are magnitudes.
+    cone = cone_metrics_of_magnitudes(reading.foot_normal, reading.foot_tangential,
+                                      reading.foot_velocities, mu[:, None], cone_params)
+    roll_error, roll_error_rate = support_lean_of_motion(
+        np.stack([reading.com_position, reading.com_velocity], axis=1),
+        np.stack([reading.foot_positions, reading.foot_velocities], axis=1), stance)
     if on_path:
         path = np.stack([reading.trunk_position[:, 1], reading.trunk_rpy[:, 2]], axis=1)
     else:

@@ -83,18 +83,25 @@ def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
     return reward
 
 
+# The codes failure_codes checks, in FAILURES order after physics_diverged (which the step
+# sets itself).
+_CHECKED_CODES = tuple(1 + FAILURES.index(name) for name in
+                       ("trunk_low", "trunk_high", "trunk_contact", "roll_limit", "left_beam"))
+
+
 def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
                   max_trunk_z_m: float, on_path: bool) -> np.ndarray:
     """(N,) failure code of each robot's state (0: none), first match in FAILURES order."""
     z = m.sim.trunk_position[:, 2]
     checks = [z < support_height_m + cfg.min_trunk_clearance, z > max_trunk_z_m,
               m.sim.trunk_contact, np.abs(m.sim.trunk_rpy[:, 0]) > cfg.max_roll]
-    codes = [1 + FAILURES.index(name) for name in
-             ("trunk_low", "trunk_high", "trunk_contact", "roll_limit")]
     if on_path:
         checks.append(m.sim.foot_positions[:, :, 2].min(axis=1) < support_height_m - BEAM_DROP_M)
-        codes.append(1 + FAILURES.index("left_beam"))
-    return np.select(checks, codes, default=0)
+    # The first match wins: the checks applied from the last one back.
+    codes = np.zeros(len(z), dtype=int)
+    for check, code in zip(checks[::-1], _CHECKED_CODES[len(checks) - 1::-1]):
+        codes[check] = code
+    return codes
 
 
 def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.ndarray,

@@ -10,6 +10,7 @@ per leg.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -26,17 +27,32 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
 
 def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad; ZYX convention, extrinsic XYZ) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = quat.tolist() if isinstance(quat, np.ndarray) else quat
-    return np.array(rpy_of(w, x, y, z))
+    return rpy_rows(np.asarray(quat, dtype=np.float64).reshape(1, 4))[0]
 
 
-def rpy_of(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    """``quat_to_rpy`` on plain floats. Scalar libm calls, not numpy's: numpy's SIMD
-    transcendentals round differently, and a batch must give each robot the same bits."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
+def rpy_rows(quat: np.ndarray) -> np.ndarray:
+    """(n, 3) ``quat_to_rpy`` of each (w, x, y, z) row of quat (n, 4).
+
+    The products and sums are numpy's, which round as Python's floats do; atan2 and asin are
+    libm's scalar calls, value by value: numpy's SIMD transcendentals round differently, and a
+    batch must give each robot the bits it gets alone. The asin argument is clamped to [-1, 1]
+    as ``max(-1.0, min(1.0, s))`` clamps it (NaN becomes 1.0).
+    """
+    w, x, y, z = quat.T
+    n = len(quat)
+    s = 2.0 * (w * y - z * x)
+    s = np.where(s < 1.0, s, 1.0)
+    s = np.where(s > -1.0, s, -1.0)
+    rpy = np.empty((n, 3))
+    rpy[:, 0] = _each(math.atan2, 2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    rpy[:, 1] = np.fromiter(map(math.asin, s.tolist()), np.float64, n)
+    rpy[:, 2] = _each(math.atan2, 2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return rpy
+
+
+def _each(f: Callable[[float, float], float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """f(a_i, b_i) for each pair of values of two (n,) arrays, as Python floats."""
+    return np.fromiter(map(f, a.tolist(), b.tolist()), np.float64, len(a))
 
 
 class HuskySim:

@@ -26,7 +26,7 @@ import numpy as np
 
 from husky_gym.robot import names
 from husky_gym.robot.model import CONTACT_SLOT_SIZE
-from husky_gym.sim.adapter import HuskySim, rpy_of
+from husky_gym.sim.adapter import HuskySim, rpy_rows
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,18 @@ def _sensor_span(model: mujoco.MjModel, sensor_names: list[str]) -> tuple[int, i
     return int(adr[0]), int(adr[-1] + dim[-1])
 
 
+def _physics_columns(state: np.ndarray, time: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                     act: np.ndarray) -> np.ndarray:
+    """The (N, 1 + nq + nv + na) view of the state rows that holds time, qpos, qvel and act,
+    which MuJoCo's batch stores back to back in this order (one copy reads all four)."""
+    fields = (time, qpos, qvel, act)
+    start = [(a.ctypes.data - state.ctypes.data) // state.itemsize for a in fields]
+    sizes = [1, qpos.shape[1], qvel.shape[1], act.shape[1]]
+    if start != [start[0] + sum(sizes[:i]) for i in range(4)]:
+        raise ValueError("the batch's state rows do not hold time, qpos, qvel, act in a row")
+    return state[:, start[0]:start[0] + sum(sizes)]
+
+
 class HuskySimBatch:
     """N Husky robots of one model: per-robot models, stepped together on ``threads`` threads.
 
@@ -118,6 +130,10 @@ class HuskySimBatch:
         self._ctrl, self._xfrc = batch.bind("ctrl"), batch.bind("xfrc_applied")
         self._xmat, self._force = batch.bind("xmat"), batch.bind("actuator_force")
         self._sensordata = batch.bind("sensordata")
+        self._physics = _physics_columns(batch.state, self._time, self._qpos, self._qvel,
+                                         self._act)
+        nq, nv = model.nq, model.nv
+        self._qpos_in_state, self._qvel_in_state = slice(1, 1 + nq), slice(1 + nq, 1 + nq + nv)
         self._trunk = first.trunk_id
         self._root_qpos, self._root_dof = first._root_qpos, first._root_dof
         self._joint_q_cols = _index(first._joint_qpos)
@@ -142,6 +158,10 @@ class HuskySimBatch:
         self._contacts = slice(*_sensor_span(model, contacts))
         self._slots = (self._contacts.stop - self._contacts.start) // (
             len(foot_geoms) * CONTACT_SLOT_SIZE)
+        self._slot_numbers = np.arange(self._slots)
+        # Each foot geom's contact count: the first value of its first slot.
+        self._contact_counts = np.arange(self._contacts.start, self._contacts.stop,
+                                         self._slots * CONTACT_SLOT_SIZE)
         trunk = slice(*_sensor_span(model, [names.SENSOR_TRUNK_CONTACT,
                                             names.SENSOR_PROPULSION_CONTACT]))
         if trunk.stop - trunk.start != 2:
@@ -236,20 +256,18 @@ class HuskySimBatch:
         contacts, in the same order (per foot geom in slot order from 0.0, as bincount adds its
         weights in order, then over the leg's geoms)."""
         n, slots = len(sensors), self._slots
-        blk = sensors[:, self._contacts].reshape(n, -1, slots, CONTACT_SLOT_SIZE)
-        geoms = blk.shape[1]
-        found = blk[:, :, 0, 0]
-        if (found > slots).any():
+        found = sensors[:, self._contact_counts]  # (n, foot geoms)
+        if found.max(initial=0.0) > slots:
             raise RuntimeError(f"a foot geom has more than the {slots} scene contacts its "
                                "contact sensor holds (husky_gym.robot.model."
                                "FOOT_CONTACT_SLOTS)")
-        used = np.arange(slots) < found[..., None]
-        robot, geom, _ = np.nonzero(used)
+        used = self._slot_numbers < found[..., None]
+        blk = sensors[:, self._contacts].reshape(*used.shape, CONTACT_SLOT_SIZE)
         c = blk[used].T  # the contacts' slots, (10, contacts), in robot, geom, slot order
         fn, f1, f2, n0, n1, n2, a0, a1, a2 = c[1:]
         # The second tangent is normal x first tangent, as MuJoCo builds the frame.
         b0, b1, b2 = n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0
-        key, size = robot * geoms + geom, n * geoms
+        key, size = np.flatnonzero(used) // slots, found.size  # robot * geoms + geom
         sums = [np.bincount(key, w, size).astype(np.float64, copy=False)
                 .reshape(n, len(names.LEGS), self._geoms_per_leg)
                 for w in (fn, f1 * a0 + f2 * b0, f1 * a1 + f2 * b1, f1 * a2 + f2 * b2)]
@@ -261,7 +279,7 @@ class HuskySimBatch:
             legs.append(leg)
         normal, tx, ty, tz = legs
         touches = sensors[:, self._trunk_contacts].sum(axis=1) > 0
-        return normal.copy(), np.sqrt(tx * tx + ty * ty + tz * tz), touches
+        return normal, np.sqrt(tx * tx + ty * ty + tz * tz), touches
 
     def joint_positions(self) -> np.ndarray:
         """(N, 12) joint angles now, rad."""
@@ -281,25 +299,23 @@ class HuskySimBatch:
 
             def rows(a: np.ndarray) -> np.ndarray:
                 return a[robots]
-        time, qpos, qvel, act = (rows(a) for a in (self._time, self._qpos, self._qvel,
-                                                    self._act))
+        state = rows(self._physics)  # time, qpos, qvel, act
         trunk_mat = rows(self._xmat[:, self._trunk])
         force = rows(self._force)
         sensors = rows(self._sensordata)
         warnings = rows(self._batch.warning[:, self._bad_warnings, 1])
-        n = len(time)
+        n = len(state)
+        qpos, qvel = state[:, self._qpos_in_state], state[:, self._qvel_in_state]
         normal, tangential, touches = self._contact_sums(sensors)
         a, dof = self._root_qpos, self._root_dof
         # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
         rotation_t = trunk_mat.reshape(n, 3, 3).transpose(0, 2, 1)
         kinematic = sensors[:, self._kinematic]
         feet = kinematic[:, :24].reshape(n, 2, 4, 3)
-        finite = (np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-                  & np.isfinite(act).all(axis=1))
         return SimReading(
-            time=time,
+            time=state[:, 0],
             trunk_position=qpos[:, a:a + 3],
-            trunk_rpy=np.array([rpy_of(*q) for q in qpos[:, a + 3:a + 7].tolist()]),
+            trunk_rpy=rpy_rows(qpos[:, a + 3:a + 7]),
             gravity_body=0.0 - trunk_mat[:, 6:9],
             angvel_body=qvel[:, dof + 3:dof + 6],
             linvel_body=np.matmul(rotation_t, qvel[:, dof:dof + 3, None])[..., 0],
@@ -314,7 +330,7 @@ class HuskySimBatch:
             trunk_contact=touches,
             com_position=kinematic[:, 24:27],
             com_velocity=kinematic[:, 27:30],
-            diverged=(warnings > 0).any(axis=1) | ~finite,
+            diverged=(warnings > 0).any(axis=1) | ~np.isfinite(state[:, 1:]).all(axis=1),
         )
 
     # -- writes, every robot

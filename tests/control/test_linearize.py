@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from husky_gym.control.linearize import (
+    DEFAULT_STEP,
     attitude_dynamics,
     attitude_state,
     discretize_euler,
@@ -76,8 +77,12 @@ def test_batched_equals_looped_on_the_hrom() -> None:
     z0, u0 = attitude_state(x_op), np.array([4.0, 6.0, 5.0, 3.0])
     a, b = jacobians(fn, z0, u0)
     a_loop, b_loop = jacobians_looped(fn, z0, u0)
-    np.testing.assert_allclose(a, a_loop, rtol=1e-12, atol=1e-12 * np.abs(a).max())
-    np.testing.assert_allclose(b, b_loop, rtol=1e-12, atol=1e-12)
+    # The batched and the one-row calls of fn may round differently in the last bits (numpy
+    # picks its kernels by shape), and a central difference divides that by 2h: the two agree
+    # to the rounding bound eps |fn| / h, far below the difference's truncation error.
+    bound = 16 * np.finfo(float).eps * np.abs(fn(z0[None], u0[None])).max() / DEFAULT_STEP
+    np.testing.assert_allclose(a, a_loop, rtol=0, atol=bound)
+    np.testing.assert_allclose(b, b_loop, rtol=0, atol=bound)
 
 
 def test_free_flight_attitude_model_is_a_double_integrator_through_the_inertia() -> None:

@@ -13,6 +13,7 @@ from husky_gym.robot import names
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import RobotParams, SceneParams
 from husky_gym.sim import HuskySim, quat_to_rpy
+from husky_gym.sim.adapter import rpy_rows
 
 
 @pytest.fixture()
@@ -27,6 +28,28 @@ def test_quat_to_rpy_inverts_zyx_euler_angles(rpy) -> None:
     roll, pitch, yaw = rpy
     x, y, z, w = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat()
     np.testing.assert_allclose(quat_to_rpy(np.array([w, x, y, z])), rpy, atol=1e-12)
+
+
+def _scalar_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """The angles as Python floats and libm compute them, one quaternion at a time."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def test_rpy_rows_are_the_scalar_formula_to_the_bit() -> None:
+    rng = np.random.default_rng(3)
+    quat = rng.normal(size=(5000, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    half = math.sqrt(0.5)
+    special = [[1.0, 0.0, 0.0, 0.0], [half, 0.0, half, 0.0], [half, 0.0, -half, 0.0],
+               [-0.0, 0.0, -0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 0.0],
+               [half, 0.0, half, 1e-17]]  # gimbal lock, signed zeros, a clamped asin
+    quat = np.vstack([quat, special, quat * (1.0 + 1e-7)])
+    expected = np.array([_scalar_rpy(*q) for q in quat.tolist()])
+    assert rpy_rows(quat).tobytes() == expected.tobytes()
+    assert quat_to_rpy(quat[7]).tobytes() == expected[7].tobytes()
 
 
 def test_joint_arrays_follow_the_name_order(sim: HuskySim) -> None:
