@@ -1,9 +1,14 @@
-"""One SAC ablation run on the pushed narrow path: train.py with overrides of the env's
-hyperparams/sac.yml entry, then evaluate.py on the nominal env; one JSON line per run.
+"""One off-policy run on the pushed narrow path: train.py with overrides of the env's entry in
+the algorithm's hyperparameter file, then evaluate.py on the nominal env; one JSON line per run.
 
-    python benchmarks/sac_ablation.py NAME [--set KEY=VALUE ...] [--policy-kwargs "dict(...)"]
-        [--timesteps 200000] [--eval-freq 25000] [--eval-episodes 16] [--episodes 20]
+    python benchmarks/sac_ablation.py NAME [--algo sac|tqc|crossq] [--backend sb3|sbx]
+        [--set KEY=VALUE ...] [--policy-kwargs "dict(...)"] [--timesteps 200000]
+        [--eval-freq 25000] [--eval-episodes 16] [--episodes 20]
         [--env HuskyNarrowPathPush-v2] [--out results/sac_ablation]
+
+The file is hyperparams/<algo>.yml for stable-baselines3 (torch), hyperparams/sbx/<algo>.yml
+for SBX (JAX; the default backend of tqc and crossq). benchmarks/offpolicy_table.py runs one
+such row per algorithm and backend and prints the table.
 
 ``--set`` values are YAML (``learning_starts=0``, ``ent_coef=auto_0.01``, ``use_sde=true``;
 ``residual_l2=0 mean_init_gain=1`` is plain SAC: train.py's SAC is ``ResidualSAC``);
@@ -14,7 +19,8 @@ evaluation history (evaluations.npz: mean success per evaluation on the randomis
 env, deterministic actions) gives the steps to the first evaluation at >= 80 % success; then
 evaluate.py runs the run folder (its best model) on ``--episodes`` seeded episodes of the
 nominal env (friction, trunk mass, thrust gain and beam width at 1.0). The row (command, wall
-time of training, env steps/s, final success, steps to 80 %) is appended to
+time of training, env steps/s, final success, RMS roll, cone violations, steps to 80 % and to
+95 %) is appended to
 ``<out>/runs.jsonl`` and printed.
 """
 
@@ -34,13 +40,18 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from husky_gym.training import hyperparams as hp  # noqa: E402
+
 MAX_STEPS = 1000  # the episode limit (20 s at 50 Hz)
 NOMINAL = ["friction_range=(1.0,1.0)", "trunk_mass_range=(1.0,1.0)",
            "thrust_gain_range=(1.0,1.0)", "beam_width_range=(1.0,1.0)"]
 
 
-def entry_with(env_id: str, overrides: dict, policy_kwargs: str | None) -> dict:
-    table = yaml.safe_load((ROOT / "hyperparams" / "sac.yml").read_text())
+def entry_with(env_id: str, overrides: dict, policy_kwargs: str | None, algo: str,
+               backend: str) -> dict:
+    table = yaml.safe_load(hp.default_path(algo, backend).read_text())
     entry = dict(table[env_id])
     entry.update(overrides)
     if policy_kwargs is not None:
@@ -65,9 +76,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("name")
+    p.add_argument("--algo", default="sac", choices=hp.ALGOS)
+    p.add_argument("--backend", default=None, choices=tuple(hp.BACKEND_ALGOS),
+                   help="default: sb3 for sac, sbx for tqc and crossq")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--policy-kwargs", default=None)
-    p.add_argument("--timesteps", type=int, default=200_000)
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="default: the entry's n_timesteps")
     p.add_argument("--eval-freq", type=int, default=25_000)
     p.add_argument("--eval-episodes", type=int, default=16)
     p.add_argument("--episodes", type=int, default=20)
@@ -78,6 +93,7 @@ def main() -> None:
                    help="score this finished run folder instead of training (wall time from "
                         "its files)")
     args = p.parse_args()
+    backend = args.backend or hp.default_backend(args.algo)
 
     overrides = {}
     for item in args.set:
@@ -86,13 +102,16 @@ def main() -> None:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     hp_file = out / f"{args.name}.yml"
-    hp_file.write_text(yaml.safe_dump(
-        {args.env: entry_with(args.env, overrides, args.policy_kwargs)}, sort_keys=False))
-    cmd = [sys.executable, "train.py", "--algo", "sac", "--env", args.env, "--threads", "1",
-           "--timesteps", str(args.timesteps), "--seed", str(args.seed),
+    entry = entry_with(args.env, overrides, args.policy_kwargs, args.algo, backend)
+    hp_file.write_text(yaml.safe_dump({args.env: entry}, sort_keys=False))
+    timesteps = args.timesteps or hp.positive_int("n_timesteps", entry["n_timesteps"],
+                                                  str(hp_file))
+    cmd = [sys.executable, "train.py", "--algo", args.algo, "--backend", backend,
+           "--env", args.env, "--threads", "1",
+           "--timesteps", str(timesteps), "--seed", str(args.seed),
            "--hyperparams", str(hp_file), "--run-dir", str(out / "runs"),
            "--eval-freq", str(args.eval_freq), "--eval-episodes", str(args.eval_episodes),
-           "--checkpoint-freq", str(max(args.timesteps, 50_000)), "--no-progress-bar",
+           "--checkpoint-freq", str(max(timesteps, 50_000)), "--no-progress-bar",
            "--verbose", "0"]
     env = {**os.environ, "MUJOCO_GL": "egl"}
     if args.run is not None:
@@ -109,6 +128,7 @@ def main() -> None:
             sys.exit(f"train.py failed ({done.returncode})")
         run = Path(match.group(1).strip())
     reached, curve = steps_to(run / "evaluations.npz", 0.8)
+    reached_95, _ = steps_to(run / "evaluations.npz", 0.95)
 
     eval_out = out / "eval" / args.name
     ecmd = [sys.executable, "evaluate.py", "--policies", str(run), "--envs", args.env,
@@ -116,12 +136,16 @@ def main() -> None:
             "--out", str(eval_out), "--no-plots", "--no-progress-bar"]
     subprocess.run(ecmd, cwd=ROOT, env=env, capture_output=True, text=True, check=True)
     summary = json.loads((eval_out / "results.json").read_text())["summary"][0]
-    row = {"name": args.name, "overrides": overrides, "policy_kwargs": args.policy_kwargs,
+    row = {"name": args.name, "algo": args.algo, "backend": backend, "seed": args.seed,
+           "overrides": overrides, "policy_kwargs": args.policy_kwargs,
            "command": " ".join(shlex.quote(str(c)) for c in cmd[1:]), "run": str(run),
-           "steps": args.timesteps, "wall_s": round(wall, 1),
-           "steps_per_s": round(args.timesteps / wall, 1),
+           "steps": timesteps, "wall_s": round(wall, 1),
+           "steps_per_s": round(timesteps / wall, 1),
            "success": summary["success_rate"], "episodes": args.episodes,
+           "rms_roll_deg": summary["rms_roll_deg"],
+           "cone_violation_rate": summary["cone_violation_rate"],
            "failures": summary.get("failures"), "steps_to_80": reached,
+           "steps_to_95": reached_95,
            "eval_curve": curve}
     with open(out / "runs.jsonl", "a") as f:
         f.write(json.dumps(row) + "\n")

@@ -1,4 +1,5 @@
-"""Trained stable-baselines3 agents behind the policy interface, with their VecNormalize stats.
+"""Trained stable-baselines3 and SBX agents behind the policy interface, with their VecNormalize
+stats.
 
 ``AgentPolicy.load(path, env)`` accepts a shipped agent's name (``husky_gym.policies.shipped``),
 a run folder (its best model if present, else the final one) or a model zip; the observation
@@ -32,9 +33,13 @@ import numpy as np
 
 from husky_gym.policies.shipped import resolve
 
-_ALGOS = ("PPO", "SAC")
 _MODEL_FILES = ("best_model.zip", "model.zip")
-_SB3_MEMBERS = ("data", "policy.pth")  # what stable-baselines3 needs in a model zip
+# What a model zip must hold: stable-baselines3's has the torch policy's weights beside the data;
+# SBX's keeps its JAX parameters in the data.
+_SB3_MEMBERS = ("data", "policy.pth")
+_SBX_MEMBERS = ("data",)
+_SBX_POLICY_MODULES = {"sbx.sac.policies": "sac", "sbx.tqc.policies": "tqc",
+                       "sbx.crossq.policies": "crossq"}
 _RUN_NAME_RE = re.compile(r"(.+)_\d+$")
 
 # EnvConfig fields that evaluation varies on purpose; any other difference warns.
@@ -92,11 +97,39 @@ def _check_zip(path: Path) -> None:
     except (zipfile.BadZipFile, EOFError, OSError) as err:
         raise ValueError(f"model {path} is corrupt or truncated: not a readable zip file "
                          f"({err})") from err
-    missing = [m for m in _SB3_MEMBERS if m not in members]
+    required = _SBX_MEMBERS if _sbx_algo(path) is not None else _SB3_MEMBERS
+    missing = [m for m in required if m not in members]
     if missing:
         shown = members[:10] + (["..."] if len(members) > 10 else [])
         raise ValueError(f"model {path} is a zip file but not a stable-baselines3 model: it "
                          f"lacks {' and '.join(map(repr, missing))} (it holds {shown})")
+
+
+def _sbx_algo(path: Path) -> str | None:
+    """"sac", "tqc" or "crossq" for an SBX model zip (its data names the policy's module),
+    None for any other zip."""
+    import json
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        module = data["policy_class"]["__module__"]
+    except (KeyError, TypeError, ValueError, OSError, zipfile.BadZipFile, EOFError):
+        return None
+    return _SBX_POLICY_MODULES.get(module)
+
+
+def _model_classes(path: Path) -> list[type]:
+    """The classes that may load the model zip ``path``: its SBX class, else SB3's PPO and SAC
+    (SAC also loads ResidualSAC's zips)."""
+    algo = _sbx_algo(path)
+    if algo is None:
+        from stable_baselines3 import PPO, SAC
+
+        return [PPO, SAC]
+    from husky_gym.training import hyperparams as hp
+
+    return [hp.algo_class(algo, "sbx")]
 
 
 def _resolve(path: Path) -> tuple[Path, Path | None]:
@@ -231,12 +264,11 @@ class AgentPolicy:
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, device: str = "cpu") -> AgentPolicy:
-        from stable_baselines3 import PPO, SAC
-
         model_path, stats_path = _resolve(resolve(path))
         model = None
         errors = []
-        for algo in (PPO, SAC):
+        classes = _model_classes(model_path)
+        for algo in classes:
             try:
                 model = algo.load(str(model_path), device=device)
                 break
@@ -245,7 +277,8 @@ class AgentPolicy:
             except (KeyError, ValueError, TypeError, RuntimeError, AssertionError) as err:
                 errors.append(f"{algo.__name__}: {err}")
         if model is None:
-            raise ValueError(f"model {model_path} is not a {'/'.join(_ALGOS)} model ({errors})")
+            names = "/".join(c.__name__ for c in classes)
+            raise ValueError(f"model {model_path} is not a {names} model ({errors})")
         mean = var = None
         clip_obs, epsilon = 10.0, 1e-8
         if stats_path is not None:

@@ -1,13 +1,15 @@
 """Hyperparameters in RL Zoo's format: one YAML file per algorithm, keyed by env id.
 
-Each entry may hold ``n_timesteps``, ``policy``, ``n_envs``, ``normalize`` (bool, or a
-``dict(...)`` string of VecNormalize arguments), ``policy_kwargs`` (a ``dict(...)`` string),
-``env_kwargs`` and any keyword of the algorithm's constructor.
+``hyperparams/<algo>.yml`` holds stable-baselines3's (torch) settings,
+``hyperparams/sbx/<algo>.yml`` SBX's (JAX, the ``jax`` extra: ``train.py --backend sbx``). Each
+entry may hold ``n_timesteps``, ``policy``, ``n_envs``, ``normalize`` (bool, or a ``dict(...)``
+string of VecNormalize arguments), ``policy_kwargs`` (a ``dict(...)`` string), ``env_kwargs``
+and any keyword of the algorithm's constructor.
 
 Every key is checked when the file is read: the algorithm's keywords against the signature of
-its constructor (``PPO`` or ``SAC``), ``policy_kwargs`` against the policy's constructor and
-``normalize`` against ``VecNormalize``'s, so a misspelt key is a ValueError naming the key, the
-file and the accepted keys, before anything is trained.
+its constructor (``PPO``, ``ResidualSAC`` or an SBX class), ``policy_kwargs`` against the
+policy's constructor and ``normalize`` against ``VecNormalize``'s, so a misspelt key is a
+ValueError naming the key, the file and the accepted keys, before anything is trained.
 """
 
 from __future__ import annotations
@@ -22,7 +24,11 @@ from typing import Any
 
 import yaml
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "tqc", "crossq")
+# The algorithms of each backend train.py runs in this process: stable-baselines3 (torch) and SBX
+# (JAX, the jax extra). TQC and CrossQ train on SBX only.
+BACKEND_ALGOS = {"sb3": ("ppo", "sac"), "sbx": ("sac", "tqc", "crossq")}
+JAX_EXTRA = 'pip install "husky-gym[jax]"'
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
 _SPECIAL = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "policy_kwargs",
             "env_wrapper", "frame_stack", "callback")
@@ -115,11 +121,45 @@ def _literal(node: ast.expr) -> Any:
     return ast.literal_eval(node)
 
 
-def load(algo: str, env_id: str, path: Path | None = None) -> Hyperparams:
-    """The entry for ``env_id`` in ``path`` (default ``hyperparams/<algo>.yml``), checked."""
+def default_backend(algo: str) -> str:
+    """The backend an algorithm trains on when none is given: sb3 for PPO and SAC, sbx for
+    TQC and CrossQ."""
+    check_algo(algo)
+    return "sb3" if algo in BACKEND_ALGOS["sb3"] else "sbx"
+
+
+def check_algo(algo: str, backend: str | None = None) -> None:
+    """ValueError unless ``backend`` (or any backend, for None) trains ``algo``."""
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    path = HYPERPARAMS_DIR / f"{algo}.yml" if path is None else Path(path)
+    if backend is None:
+        return
+    if backend not in BACKEND_ALGOS:
+        raise ValueError(f"backend must be one of {tuple(BACKEND_ALGOS)}, got {backend!r}")
+    if algo not in BACKEND_ALGOS[backend]:
+        others = [b for b, algos in BACKEND_ALGOS.items() if algo in algos]
+        raise ValueError(f"backend {backend} does not train {algo} (it trains "
+                         f"{BACKEND_ALGOS[backend]}); {algo} trains on {' or '.join(others)}")
+
+
+def default_path(algo: str, backend: str = "sb3") -> Path:
+    """``hyperparams/<algo>.yml`` for stable-baselines3, ``hyperparams/sbx/<algo>.yml`` for
+    SBX."""
+    check_algo(algo, backend)
+    folder = HYPERPARAMS_DIR if backend == "sb3" else HYPERPARAMS_DIR / backend
+    return folder / f"{algo}.yml"
+
+
+def run_kind(algo: str, backend: str = "sb3") -> str:
+    """The folder of a run's folder under the run directory: ``ppo``, ``sac``, ``sbx-tqc``..."""
+    check_algo(algo, backend)
+    return algo if backend == "sb3" else f"{backend}-{algo}"
+
+
+def load(algo: str, env_id: str, path: Path | None = None, backend: str = "sb3") -> Hyperparams:
+    """The entry for ``env_id`` in ``path`` (default: :func:`default_path`), checked."""
+    path = default_path(algo, backend) if path is None else Path(path)
+    check_algo(algo, backend)
     if not path.is_file():
         raise ValueError(f"hyperparameter file {path} does not exist")
     try:
@@ -164,28 +204,33 @@ def load(algo: str, env_id: str, path: Path | None = None) -> Hyperparams:
         policy_kwargs=_mapping("policy_kwargs", policy_kwargs, where),
         algo_kwargs={k: v for k, v in entry.items() if k not in _SPECIAL},
     )
-    check(params, algo, where)
+    check(params, algo, where, backend)
     return params
 
 
-def algo_class(algo: str) -> type:
-    """The class train.py builds: SB3's PPO, and for SAC ``ResidualSAC`` (SB3's SAC, with
-    options for a residual policy that are off unless the entry sets them)."""
+def algo_class(algo: str, backend: str = "sb3") -> type:
+    """The class train.py builds: SB3's PPO, for SAC ``ResidualSAC`` (SB3's SAC, with options
+    for a residual policy that are off unless the entry sets them); on SBX its SAC, TQC or
+    CrossQ with the same options (husky_gym/training/residual_sbx.py)."""
+    check_algo(algo, backend)
+    if backend == "sbx":
+        try:
+            from husky_gym.training.residual_sbx import SBX_CLASSES
+        except ImportError as err:
+            raise ValueError(f"backend sbx needs SBX (JAX): {JAX_EXTRA} ({err})") from None
+        return SBX_CLASSES[algo]
     from stable_baselines3 import PPO
 
     from husky_gym.training.residual_sac import ResidualSAC
 
-    classes = {"ppo": PPO, "sac": ResidualSAC}
-    if algo not in classes:
-        raise ValueError(f"algo must be one of {tuple(classes)}, got {algo!r}")
-    return classes[algo]
+    return {"ppo": PPO, "sac": ResidualSAC}[algo]
 
 
-def check(params: Hyperparams, algo: str, where: str) -> None:
+def check(params: Hyperparams, algo: str, where: str, backend: str = "sb3") -> None:
     """ValueError naming ``where`` and the key, for any key the constructors would refuse."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    cls = algo_class(algo)
+    cls = algo_class(algo, backend)
     accepted = _parameters(cls.__init__, exclude=("self", *_SET_BY_TRAINER))
     for key in params.algo_kwargs:
         if key in _SET_BY_TRAINER:

@@ -1,13 +1,16 @@
-"""Training PPO or SAC on a Husky env: arguments, run folders, checkpoints and resuming.
+"""Training PPO, SAC, TQC or CrossQ on a Husky env: arguments, run folders, checkpoints and
+resuming.
 
-A run folder (``runs/<algo>/<env>_<n>/``) holds the final and best models with their
-VecNormalize statistics, checkpoints at rollout boundaries, the evaluation history, the
-configuration it was started with and TensorBoard logs. Every file is written atomically, so a
-run killed at any moment resumes from its newest checkpoint. Ctrl-C saves at the end of the
-current rollout and exits with status 130. ``--resume RUN`` continues a run exactly as it was
-recorded; flags that would change its results must agree with it. Nothing is written before
-the whole set-up (hyperparameters, env kwargs, the model to resume) has been checked. The
-docs' Training page has the file table, the resume rules and every flag.
+stable-baselines3 (torch) trains PPO and SAC; SBX (JAX, ``--backend sbx``, the ``jax`` extra)
+trains SAC, TQC and CrossQ with the same API, callbacks and files. A run folder
+(``runs/<algo>/<env>_<n>/``; ``runs/sbx-<algo>/...`` for SBX) holds the final and best models
+with their VecNormalize statistics, checkpoints at rollout boundaries, the evaluation history,
+the configuration it was started with and TensorBoard logs. Every file is written atomically,
+so a run killed at any moment resumes from its newest checkpoint. Ctrl-C saves at the end of
+the current rollout and exits with status 130. ``--resume RUN`` continues a run exactly as it
+was recorded; flags that would change its results must agree with it. Nothing is written
+before the whole set-up (hyperparameters, env kwargs, the model to resume) has been checked.
+The docs' Training page has the file table, the resume rules and every flag.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ RUN_INDEPENDENT = ("vec_env", "sim_threads", "device", "threads", "progress_bar"
 _COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads",
            "sim_threads")
 VEC_ENVS = ("native", "dummy", "subproc")
-BACKENDS = ("sb3", "rllib")
+BACKENDS = ("sb3", "sbx", "rllib")
 _RLLIB_FLAGS = ("num_env_runners", "envs_per_runner", "num_learners", "address")
 _MAX_EVAL_ROBOTS = 16
 PROGRESS_INTERVAL_S = 20.0  # seconds between progress lines when the progress bar is off
@@ -59,6 +62,8 @@ class TrainArgs:
 
     env: str | None = None  # default HuskyNarrowPath-v1
     algo: str | None = None  # default ppo
+    # "sb3" (stable-baselines3, torch) or "sbx" (SBX, JAX); default: sb3, sbx for tqc/crossq
+    backend: str | None = None
     timesteps: int | None = None  # total steps; default from the hyperparameter file
     n_envs: int | None = None  # default from the hyperparameter file
     # "native": the robots of one HuskyVectorEnv in this process (MuJoCo stepped in C threads);
@@ -183,10 +188,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", type=int, default=1,
                    help="0: quiet, 1 (default): evaluations and new best models, 2: also "
                         "checkpoints")
-    p.add_argument("--backend", default="sb3", choices=BACKENDS,
-                   help="sb3 (default): stable-baselines3 in this process; rllib: PPO from Ray "
-                        "RLlib, sampling in EnvRunner processes on this machine or a Ray "
-                        "cluster (the ray extra; docs/distributed.md)")
+    p.add_argument("--backend", default=None, choices=BACKENDS,
+                   help="sb3 (default for ppo and sac): stable-baselines3 (torch) in this "
+                        "process; sbx (default for tqc and crossq): SBX, the JAX "
+                        "implementation with SB3's API, for sac, tqc and crossq (the jax "
+                        "extra; hyperparams/sbx/<algo>.yml); rllib: PPO from Ray RLlib, "
+                        "sampling in EnvRunner processes on this machine or a Ray cluster (the "
+                        "ray extra; docs/distributed.md). On --resume the run's")
     rllib = p.add_argument_group("RLlib backend (--backend rllib)")
     rllib.add_argument("--num-env-runners", type=_seed, default=None,
                        help="RLlib EnvRunner processes that sample, each with one native vector "
@@ -210,17 +218,14 @@ def parse_args(argv: list[str] | None = None) -> TrainArgs:
         env_kwargs = parse_env_kwargs(a.env_kwargs)
     except ValueError as err:
         p.error(str(err))
-    return TrainArgs(env=a.env, algo=a.algo, timesteps=a.timesteps, n_envs=a.n_envs,
+    return TrainArgs(env=a.env, algo=a.algo, backend=a.backend, timesteps=a.timesteps,
+                     n_envs=a.n_envs,
                      vec_env=a.vec_env, seed=a.seed, env_kwargs=env_kwargs,
                      hyperparams=a.hyperparams, run_dir=a.run_dir, resume=a.resume,
                      device=a.device, threads=a.threads, eval_freq=a.eval_freq,
                      eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
                      progress_bar=not a.no_progress_bar, verbose=a.verbose,
                      sim_threads=a.sim_threads)
-
-
-def algo_class(name: str) -> type:
-    return hp.algo_class(name)
 
 
 def new_run_folder(root: Path, algo: str, env_id: str) -> Path:
@@ -300,6 +305,9 @@ def _check_counts(args: TrainArgs) -> None:
         raise ValueError(f"--vec-env must be one of {VEC_ENVS}, got {args.vec_env!r}")
     if args.algo is not None and args.algo not in hp.ALGOS:
         raise ValueError(f"--algo must be one of {hp.ALGOS}, got {args.algo!r}")
+    if args.backend is not None and args.backend not in hp.BACKEND_ALGOS:
+        raise ValueError(f"--backend must be one of {tuple(hp.BACKEND_ALGOS)} here, got "
+                         f"{args.backend!r}")
 
 
 def _check_env_id(env_id: str) -> None:
@@ -320,9 +328,15 @@ def _round_trip(config: dict[str, Any]) -> dict[str, Any]:
 def _plan_new(args: TrainArgs) -> _Plan:
     resolved = dataclasses.replace(args, **{k: v for k, v in DEFAULTS.items()
                                             if getattr(args, k) is None})
+    resolved.backend = resolved.backend or hp.default_backend(resolved.algo)
+    try:
+        hp.check_algo(resolved.algo, resolved.backend)
+    except ValueError as err:
+        raise ValueError(f"--algo {resolved.algo} --backend {resolved.backend}: {err}") \
+            from None
     _check_env_id(resolved.env)
     hp_path = Path(resolved.hyperparams) if resolved.hyperparams else None
-    params = hp.load(resolved.algo, resolved.env, hp_path)
+    params = hp.load(resolved.algo, resolved.env, hp_path, resolved.backend)
     config = {**dataclasses.asdict(params),
               "env_kwargs": {**params.env_kwargs, **resolved.env_kwargs},
               "n_envs": resolved.n_envs or params.n_envs,
@@ -356,13 +370,16 @@ def _plan_resume(args: TrainArgs) -> _Plan:
     config = _read_yaml(run / "config.yml", "the hyperparameters it was trained with")
     recorded = _read_yaml(run / "args.yml", "the arguments it was started with")
     rec = {k: recorded.get(k, v) for k, v in DEFAULTS.items()}
+    rec["backend"] = recorded.get("backend") or "sb3"  # runs before SBX record none
     rec_env_kwargs = dict(recorded.get("env_kwargs") or {})
     where = str(run / "config.yml")
     params = hp.Hyperparams.from_config(config, where)
-    if rec["algo"] not in hp.ALGOS:
-        raise ValueError(f"--resume: {run / 'args.yml'} records algo {rec['algo']!r}; "
-                         f"train.py trains {hp.ALGOS}")
-    hp.check(params, rec["algo"], where)
+    try:
+        hp.check_algo(rec["algo"], rec["backend"])
+    except ValueError as err:
+        raise ValueError(f"--resume: {run / 'args.yml'} records algo {rec['algo']!r} on "
+                         f"backend {rec['backend']!r}: {err}") from None
+    hp.check(params, rec["algo"], where, rec["backend"])
     _check_env_id(rec["env"])
 
     def contradiction(flag: str, given: Any, runs: Any, source: str) -> ValueError:
@@ -370,7 +387,8 @@ def _plan_resume(args: TrainArgs) -> _Plan:
                           f"({source}); leave {flag} out to resume with the run's value, or "
                           "start a new run without --resume")
 
-    for name, flag in (("env", "--env"), ("algo", "--algo"), ("seed", "--seed"),
+    for name, flag in (("env", "--env"), ("algo", "--algo"), ("backend", "--backend"),
+                       ("seed", "--seed"),
                        ("eval_freq", "--eval-freq"), ("eval_episodes", "--eval-episodes"),
                        ("checkpoint_freq", "--checkpoint-freq")):
         given = getattr(args, name)
@@ -429,7 +447,8 @@ def _plan_resume(args: TrainArgs) -> _Plan:
     history = run_state.EvalHistory.load(run / "evaluations.npz")
     kept = history.up_to(start)
     resolved = dataclasses.replace(
-        args, env=rec["env"], algo=rec["algo"], seed=rec["seed"], n_envs=params.n_envs,
+        args, env=rec["env"], algo=rec["algo"], backend=rec["backend"], seed=rec["seed"],
+        n_envs=params.n_envs,
         env_kwargs=dict(params.env_kwargs), run_dir=str(run.parent.parent),
         eval_freq=rec["eval_freq"], eval_episodes=rec["eval_episodes"],
         checkpoint_freq=rec["checkpoint_freq"])
@@ -444,7 +463,7 @@ def _compare_hyperparams(run: Path, path: Path, rec: dict[str, Any],
                          rec_env_kwargs: dict[str, Any], rec_n_envs: Any,
                          params: hp.Hyperparams) -> None:
     """--hyperparams given on resume must hold the run's hyperparameters (its total aside)."""
-    given = hp.load(rec["algo"], rec["env"], path)
+    given = hp.load(rec["algo"], rec["env"], path, rec["backend"])
     flag = f"--hyperparams {path}"
     pairs = [("policy", given.policy, params.policy),
              ("normalize", given.normalize, params.normalize),
@@ -569,7 +588,7 @@ def _build(plan: _Plan) -> tuple[Any, Any, Any]:
     from stable_baselines3.common.vec_env import VecNormalize
 
     args, params = plan.args, plan.params
-    cls = hp.algo_class(args.algo)
+    cls = hp.algo_class(args.algo, args.backend)
     try:
         gym.make(args.env, **params.env_kwargs).close()  # bad env kwargs fail here
     except TypeError as err:
@@ -604,7 +623,7 @@ def _build(plan: _Plan) -> tuple[Any, Any, Any]:
             model.verbose = args.verbose
         else:
             where = (str(plan.run / "config.yml") if plan.run is not None else
-                     f"{args.hyperparams or hp.HYPERPARAMS_DIR / (args.algo + '.yml')}: "
+                     f"{args.hyperparams or hp.default_path(args.algo, args.backend)}: "
                      f"{args.env}")
             try:
                 model = cls(params.policy, env, seed=seed, device=args.device,
@@ -674,6 +693,8 @@ def train(args: TrainArgs, command: str | None = None) -> Path:
     import torch
 
     torch.set_num_threads(args.threads)
+    if args.backend == "sbx":
+        _limit_jax_threads(args.threads)
     model, env, eval_env = _build(plan)
     try:
         if plan.run is not None and plan.total <= model.num_timesteps:
@@ -692,12 +713,23 @@ def train(args: TrainArgs, command: str | None = None) -> Path:
         eval_env.close()
 
 
+def _limit_jax_threads(threads: int) -> None:
+    """XLA's CPU threads, as --threads sets torch's, unless XLA_FLAGS says otherwise; XLA
+    reads the flags once, when JAX starts, so a JAX already started keeps its own."""
+    import os
+
+    if "XLA_FLAGS" not in os.environ and "jax" not in sys.modules:
+        multi = "true" if threads > 1 else "false"
+        os.environ["XLA_FLAGS"] = (f"--xla_cpu_multi_thread_eigen={multi} "
+                                   f"intra_op_parallelism_threads={threads}")
+
+
 def _prepare_folder(plan: _Plan, command: str | None) -> Path:
     """Make the run folder or bring the resumed one up to the plan; the first writes."""
     args = plan.args
     line = command or " ".join(shlex.quote(a) for a in sys.argv)
     if plan.run is None:
-        run = new_run_folder(Path(args.run_dir), args.algo, args.env)
+        run = new_run_folder(Path(args.run_dir), hp.run_kind(args.algo, args.backend), args.env)
         (run / "checkpoints").mkdir(exist_ok=True)
         run_state.write_text(run / "config.yml",
                              yaml.safe_dump(_plain(plan.config), sort_keys=False))

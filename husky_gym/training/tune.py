@@ -66,7 +66,7 @@ def storage_for(url: str) -> Any:
 def trial_hyperparams(algo: str, env_id: str, values: dict[str, Any],
                       path: Path | None = None) -> dict[str, Any]:
     """The id's entry of the algorithm's file with ``values`` over it (checked like a file)."""
-    source = path or hp.HYPERPARAMS_DIR / f"{algo}.yml"
+    source = path or hp.default_path(algo)
     with open(source) as f:
         entry = dict(yaml.safe_load(f)[env_id])
     entry.update(values)

@@ -217,6 +217,6 @@ def test_default_hyperparameter_files_cover_every_id() -> None:
     from husky_gym.envs import ENV_IDS
     from husky_gym.training import hyperparams
 
-    for algo in hyperparams.ALGOS:
+    for algo in hyperparams.BACKEND_ALGOS["sb3"]:  # SBX's files: tests/training/test_sbx.py
         for env_id in ENV_IDS:
             assert hyperparams.load(algo, env_id).n_timesteps > 0

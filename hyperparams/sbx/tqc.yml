@@ -1,0 +1,54 @@
+# SBX (JAX) TQC per env id, in RL Zoo's format: train.py --algo tqc (TQC trains on SBX only;
+# the jax extra). The class is ResidualTQCJax (husky_gym/training/residual_sbx.py): SBX's TQC
+# with ResidualSAC's residual_l2 and mean_init_gain, and log_std_init on the actor's log-std
+# head. The settings are hyperparams/sbx/sac.yml's; TQC's own (25 quantiles per critic, the
+# top 2 of each dropped) are SBX's defaults.
+HuskyWalk-v1: &walk
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  n_envs: 1
+  normalize: false
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  gamma: 0.99
+  tau: 0.005
+  ent_coef: 'auto'
+  policy_kwargs: "dict(log_std_init=-2, net_arch=[256, 256])"
+
+HuskyNarrowPath-v1: &narrowpath
+  <<: *walk
+  env_kwargs:
+    base_thrust: pid
+
+HuskyNarrowPathPush-v2: &push
+  <<: *walk
+  n_timesteps: !!float 2e5
+  n_envs: 16
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  ent_coef: 'auto_0.01'
+  learning_starts: 0
+  residual_l2: 10.0
+  mean_init_gain: 0.01
+  policy_kwargs: "dict(log_std_init=-4, net_arch=[128, 128])"
+  env_kwargs:
+    base_thrust: mpc
+    cone_cost_weight: 0.5
+    residual_scale: [0.01, 0.01, 0.01]
+    friction_range: [0.7, 1.3]
+    trunk_mass_range: [0.9, 1.1]
+    thrust_gain_range: [0.9, 1.1]
+    beam_width_range: [0.9, 1.1]
+
+# The ids as released train as their newer versions; HuskyNarrowPathPush-v0 as the narrow path.
+HuskyWalk-v0: *walk
+HuskyNarrowPath-v0: *narrowpath
+HuskyNarrowPathPush-v0: *narrowpath
+HuskyNarrowPathPush-v1: *push
+HuskyLabTrot-v0: *walk
+HuskyLine-v0: *narrowpath
+# Not tuned for the speed command: the pushed path's recipe.
+HuskyNarrowPathSpeed-v0: *push
