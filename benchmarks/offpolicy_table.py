@@ -37,7 +37,9 @@ def run_name(cell: str, seed: int) -> str:
 def _cell(values: list[float | None], fmt: str) -> str:
     if any(v is None for v in values):
         reached = [v for v in values if v is not None]
-        return f"{len(reached)}/{len(values)} reached" if len(values) > 1 else "not reached"
+        if not reached:
+            return "not reached"
+        return f"{format(statistics.fmean(reached), fmt)} ({len(reached)} of {len(values)} runs)"
     mean = statistics.fmean(values)
     if len(values) == 1:
         return format(mean, fmt)

@@ -6,10 +6,9 @@ Both train plain SAC with the ``HuskyNarrowPathPush-v2`` recipe's settings that 
 share (16 robots of the native vector env, one gradient step of batch 256 per vector step,
 128x128 nets, gSDE off, learning_starts 1000, the recipe's env kwargs, one CPU thread each),
 for ``--steps`` env steps, alternating backends; prints env steps/s (median of ``--repeats``)
-and their ratio. Needs the ``jax`` extra (``pip install "husky-gym[jax]"``, SBX). Speed only:
-SBX has no counterpart of ``ResidualSAC``'s cost on the action, without which plain SAC does
-not learn this task on either backend (docs, Results: Off-policy), so sample efficiency is not
-compared here.
+and their ratio. Needs the ``jax`` extra (``pip install "husky-gym[jax]"``, SBX). Speed only,
+of plain SAC; ``benchmarks/offpolicy_table.py`` trains each algorithm's recipe on each backend
+(``ResidualSAC`` and its SBX counterparts) and compares what they learn.
 """
 
 from __future__ import annotations
