@@ -7,7 +7,8 @@ Every grid point changes one condition from the nominal env (beam 0.1 m, frictio
 trunk mass and thrust, 8-12 N pushes) and switches every domain randomisation off, so agents
 trained with randomisation meet the same env as the baselines; all policies run the same
 seeded episodes. Prints one Markdown table (success with its 95 % interval, distance, RMS roll,
-cone-violation rate, EDF energy, failures) and writes it with the per-episode JSON to --out.
+cone-violation rate, EDF energy, failures) and writes it with the per-episode JSON and a figure
+(success per condition and policy, with the 95 % intervals: grid.png) to --out.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 
 from husky_gym.robot.params import ContactParams
 from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
+from husky_gym.training.evaluation.plots import policy_colours, policy_label
 
 ENV_ID = "HuskyNarrowPathPush-v2"
 MU = ContactParams().friction  # the nominal foot friction, 0.6
@@ -32,8 +34,42 @@ GRID = {
     "friction 0.8": {"friction_range": (0.8 / MU, 0.8 / MU)},
     "trunk mass -15 %": {"trunk_mass_range": (0.85, 0.85)},
     "trunk mass +15 %": {"trunk_mass_range": (1.15, 1.15)},
-    "pushes 1.5 x": {"push_magnitude": (12.0, 18.0)},
+    "pushes 1.5 x": {"push_scale": 1.5},
+    "pushes 2 x": {"push_scale": 2.0},
 }
+
+
+def grid_figure(rows: list[dict], points: list[str], point_of: dict[str, str],
+                policies: list[str], path: Path, episodes: int) -> None:
+    """Success of each policy at each grid point as grouped bars with 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    colours = policy_colours(policies)
+    width = 0.8 / len(policies)
+    fig, ax = plt.subplots(figsize=(max(7.0, 1.1 * len(points) + 2), 3.6), dpi=110)
+    x = np.arange(len(points))
+    for k, policy in enumerate(policies):
+        found = {point_of[r["env"]]: r for r in rows if r["policy"] == policy}
+        rate = np.array([100 * found[p]["success_rate"] for p in points])
+        low = np.array([100 * found[p]["success_low"] for p in points])
+        high = np.array([100 * found[p]["success_high"] for p in points])
+        ax.bar(x + (k - (len(policies) - 1) / 2) * width, rate, width,
+               yerr=[rate - low, high - rate], capsize=2, color=colours[policy],
+               label=policy_label(policy), error_kw={"elinewidth": 0.8})
+    ax.set_xticks(x, points, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.axhline(95, color="0.5", lw=0.6, ls="--")
+    ax.set_title(f"{ENV_ID} off its nominal conditions ({episodes} seeded episodes each, "
+                 "randomisation off)", fontsize=9)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -71,7 +107,9 @@ def main(argv: list[str] | None = None) -> None:
     (args.out / "results.md").write_text(table + "\n")
     (args.out / "results.json").write_text(json.dumps(
         {"rows": rows, "episodes": [asdict(e) for e in episodes]}, indent=1, default=float))
-    print(f"wrote {args.out / 'results.md'} and results.json")
+    grid_figure(rows, args.points, label_to_point, args.policies, args.out / "grid.png",
+                args.episodes)
+    print(f"wrote {args.out / 'results.md'}, results.json and grid.png")
 
 
 if __name__ == "__main__":

@@ -118,23 +118,64 @@ class _ResidualOptions:
             log_std["bias"] = jnp.full_like(log_std["bias"], float(log_std_init))
         self.policy.actor_state = state.replace(params={"params": params} if nested else params)
 
+    @classmethod
+    def _actor_and_temperature(cls, actor_state: Any, ent_coef_state: Any,
+                               observations: jax.Array, targets: _ActorTargets, key: jax.Array,
+                               q_value: Any, batch_stats: bool = False) -> tuple:
+        """The actor's step with the residual cost, then SBX's entropy-coefficient step:
+        (actor state, entropy-coefficient state, actor loss, its loss, key)."""
+        actor_state, loss, entropy, key = _actor_step(
+            actor_state, ent_coef_state, observations, targets.residual_l2, key, q_value,
+            batch_stats)
+        ent_coef_state, ent_loss = cls.update_temperature(targets.entropy, ent_coef_state,
+                                                          entropy)
+        return actor_state, ent_coef_state, loss, ent_loss, key
 
-class ResidualSACJax(_ResidualOptions, SAC):
-    """SBX's SAC with ``residual_l2``, ``mean_init_gain`` and ``log_std_init``."""
+
+class _OneCriticState(_ResidualOptions):
+    """The actor update of an algorithm whose critics share one train state (SAC, CrossQ):
+    ``_q_value`` is the (batch, 1) value of the actions it differentiates through."""
+
+    _BATCH_STATS = False  # whether the actor carries batch-normalisation statistics
+
+    @staticmethod
+    def _q_value(qf_state: Any, obs: jax.Array, actions: jax.Array,
+                 key: jax.Array) -> jax.Array:
+        raise NotImplementedError
 
     @classmethod
     def update_actor_and_temperature(cls, actor_state: Any, qf_state: Any,
                                      ent_coef_state: Any, observations: jax.Array,
                                      targets: _ActorTargets, key: jax.Array) -> tuple:
         def q_value(obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
-            q = qf_state.apply_fn(qf_state.params, obs, actions, rngs={"dropout": key})
-            return jnp.min(q, axis=0)
+            return cls._q_value(qf_state, obs, actions, key)
 
-        actor_state, loss, entropy, key = _actor_step(
-            actor_state, ent_coef_state, observations, targets.residual_l2, key, q_value)
-        ent_coef_state, ent_loss = cls.update_temperature(targets.entropy, ent_coef_state,
-                                                          entropy)
+        actor_state, ent_coef_state, loss, ent_loss, key = cls._actor_and_temperature(
+            actor_state, ent_coef_state, observations, targets, key, q_value, cls._BATCH_STATS)
         return actor_state, qf_state, ent_coef_state, loss, ent_loss, key
+
+
+class ResidualSACJax(_OneCriticState, SAC):
+    """SBX's SAC with ``residual_l2``, ``mean_init_gain`` and ``log_std_init``."""
+
+    @staticmethod
+    def _q_value(qf_state: Any, obs: jax.Array, actions: jax.Array,
+                 key: jax.Array) -> jax.Array:
+        q = qf_state.apply_fn(qf_state.params, obs, actions, rngs={"dropout": key})
+        return jnp.min(q, axis=0)
+
+
+class ResidualCrossQJax(_OneCriticState, CrossQ):
+    """SBX's CrossQ with ``residual_l2``, ``mean_init_gain`` and ``log_std_init``."""
+
+    _BATCH_STATS = True
+
+    @staticmethod
+    def _q_value(qf_state: Any, obs: jax.Array, actions: jax.Array,
+                 key: jax.Array) -> jax.Array:
+        q = qf_state.apply_fn({"params": qf_state.params, "batch_stats": qf_state.batch_stats},
+                              obs, actions, rngs={"dropout": key}, train=False)
+        return jnp.min(q, axis=0)
 
 
 class ResidualTQCJax(_ResidualOptions, TQC):
@@ -151,31 +192,9 @@ class ResidualTQCJax(_ResidualOptions, TQC):
                 for state, k in ((qf1_state, key1), (qf2_state, key2))], axis=1)
             return quantiles.mean(axis=1, keepdims=True)
 
-        actor_state, loss, entropy, key = _actor_step(
-            actor_state, ent_coef_state, observations, targets.residual_l2, key, q_value)
-        ent_coef_state, ent_loss = cls.update_temperature(targets.entropy, ent_coef_state,
-                                                          entropy)
+        actor_state, ent_coef_state, loss, ent_loss, key = cls._actor_and_temperature(
+            actor_state, ent_coef_state, observations, targets, key, q_value)
         return actor_state, (qf1_state, qf2_state), ent_coef_state, loss, ent_loss, key
-
-
-class ResidualCrossQJax(_ResidualOptions, CrossQ):
-    """SBX's CrossQ with ``residual_l2``, ``mean_init_gain`` and ``log_std_init``."""
-
-    @classmethod
-    def update_actor_and_temperature(cls, actor_state: Any, qf_state: Any,
-                                     ent_coef_state: Any, observations: jax.Array,
-                                     targets: _ActorTargets, key: jax.Array) -> tuple:
-        def q_value(obs: jax.Array, actions: jax.Array, key: jax.Array) -> jax.Array:
-            q = qf_state.apply_fn({"params": qf_state.params, "batch_stats": qf_state.batch_stats},
-                                  obs, actions, rngs={"dropout": key}, train=False)
-            return jnp.min(q, axis=0)
-
-        actor_state, loss, entropy, key = _actor_step(
-            actor_state, ent_coef_state, observations, targets.residual_l2, key, q_value,
-            batch_stats=True)
-        ent_coef_state, ent_loss = cls.update_temperature(targets.entropy, ent_coef_state,
-                                                          entropy)
-        return actor_state, qf_state, ent_coef_state, loss, ent_loss, key
 
 
 SBX_CLASSES = {"sac": ResidualSACJax, "tqc": ResidualTQCJax, "crossq": ResidualCrossQJax}

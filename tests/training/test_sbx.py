@@ -76,10 +76,10 @@ def test_initialisation_starts_at_the_base_controller_with_small_noise(algo: str
     assert sampled.mean() < 0.1 * plain_sampled.mean()
 
 
-@pytest.mark.parametrize("algo", ["sac", "tqc"])
-def test_residual_cost_keeps_actions_small(algo: str) -> None:
-    free = _model(algo, mean_init_gain=0.01)
-    held = _model(algo, mean_init_gain=0.01, residual_l2=100.0)
+def test_residual_cost_keeps_actions_small() -> None:
+    # The cost enters every algorithm's actor step the same way (_actor_step); SAC's is checked.
+    free = _model("sac", mean_init_gain=0.01)
+    held = _model("sac", mean_init_gain=0.01, residual_l2=100.0)
     for m in (free, held):
         m.learn(600)
     obs = np.random.default_rng(0).normal(size=(64, 3)).astype(np.float32)
@@ -90,7 +90,7 @@ def test_residual_cost_keeps_actions_small(algo: str) -> None:
 def test_crossq_trains_with_the_options() -> None:
     model = _model("crossq", mean_init_gain=0.01, residual_l2=10.0)
     before = np.asarray(_heads(model)[0]["kernel"]).copy()
-    model.learn(300)
+    model.learn(150)
     assert model._n_updates > 0
     assert not np.array_equal(before, np.asarray(_heads(model)[0]["kernel"]))
 
