@@ -58,7 +58,7 @@ def grid_figure(rows: list[dict], points: list[str], point_of: dict[str, str],
         low = np.array([100 * found[p]["success_low"] for p in points])
         high = np.array([100 * found[p]["success_high"] for p in points])
         ax.bar(x + (k - (len(policies) - 1) / 2) * width, rate, width,
-               yerr=[rate - low, high - rate], capsize=2, color=colours[policy],
+               yerr=np.maximum([rate - low, high - rate], 0.0), capsize=2, color=colours[policy],
                label=policy_label(policy), error_kw={"elinewidth": 0.8})
     ax.set_xticks(x, points, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success (%)")

@@ -78,5 +78,10 @@ HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
 # The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
 HuskyLabTrot-v0: *husky-ppo
-# The 0.05 m line: the narrow path's recipe (its kwargs come with the id).
-HuskyLine-v0: *narrowpath
+# The 0.05 m line (its beam, stance and gait kwargs come with the id): the pushed path's recipe
+# on the native vector env, a residual on top of the thrust MPC with its randomisation ranges
+# (the beam width's 0.9-1.1 scales the 0.05 m line); no pushes, as the id has none.
+HuskyLine-v0:
+  <<: *push
+  n_envs: 16
+  n_steps: 128
