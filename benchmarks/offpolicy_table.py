@@ -94,8 +94,13 @@ def main() -> None:
                     sys.exit(f"{cell} seed {seed} failed:\n{done.stderr[-3000:]}")
                 print(done.stdout.strip().splitlines()[-1], flush=True)
     path = args.out / "runs.jsonl"
-    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() \
-        else []
+    # A rerun of a cell appends its row again: the newest row of each name counts.
+    newest = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            row = json.loads(line)
+            newest[row["name"]] = row
+    rows = list(newest.values())
     print(table(rows, args.cells, args.seeds))
 
 

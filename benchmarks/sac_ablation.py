@@ -1,7 +1,8 @@
-"""One off-policy run on the pushed narrow path: train.py with overrides of the env's entry in
-the algorithm's hyperparameter file, then evaluate.py on the nominal env; one JSON line per run.
+"""One training run on the pushed narrow path (SAC by default, any train.py algorithm): train.py
+with overrides of the env's entry in the algorithm's hyperparameter file, then evaluate.py on
+the nominal env; one JSON line per run.
 
-    python benchmarks/sac_ablation.py NAME [--algo sac|tqc|crossq] [--backend sb3|sbx]
+    python benchmarks/sac_ablation.py NAME [--algo ppo|sac|tqc|crossq] [--backend sb3|sbx]
         [--set KEY=VALUE ...] [--policy-kwargs "dict(...)"] [--timesteps 200000]
         [--eval-freq 25000] [--eval-episodes 16] [--episodes 20]
         [--env HuskyNarrowPathPush-v2] [--out results/sac_ablation]

@@ -88,8 +88,8 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
     pose (the centre line is world y = 0, heading is the trunk's yaw); ``servo`` holds the
     servos' electrical parameters.
     """
-    # The reading is checked already (a diverged robot's row is not used); its tangential
-    # forces are magnitudes.
+    # The inputs are not checked here: the reading's shapes are fixed, its tangential forces
+    # are magnitudes, and the step replaces a diverged robot's row with its last finite one.
     cone = cone_metrics_of_magnitudes(reading.foot_normal, reading.foot_tangential,
                                       reading.foot_velocities, mu[:, None], cone_params)
     roll_error, roll_error_rate = support_lean_of_motion(

@@ -34,10 +34,9 @@ import numpy as np
 from husky_gym.policies.shipped import resolve
 
 _MODEL_FILES = ("best_model.zip", "model.zip")
-# What a model zip must hold: stable-baselines3's has the torch policy's weights beside the data;
-# SBX's keeps its JAX parameters in the data.
+# What a stable-baselines3 model zip holds: the data and the torch policy's weights (an SBX zip
+# keeps its JAX parameters in the data).
 _SB3_MEMBERS = ("data", "policy.pth")
-_SBX_MEMBERS = ("data",)
 _SBX_POLICY_MODULES = {"sbx.sac.policies": "sac", "sbx.tqc.policies": "tqc",
                        "sbx.crossq.policies": "crossq"}
 _RUN_NAME_RE = re.compile(r"(.+)_\d+$")
@@ -97,8 +96,9 @@ def _check_zip(path: Path) -> None:
     except (zipfile.BadZipFile, EOFError, OSError) as err:
         raise ValueError(f"model {path} is corrupt or truncated: not a readable zip file "
                          f"({err})") from err
-    required = _SBX_MEMBERS if _sbx_algo(path) is not None else _SB3_MEMBERS
-    missing = [m for m in required if m not in members]
+    if _sbx_algo(path) is not None:  # SBX keeps everything in its data
+        return
+    missing = [m for m in _SB3_MEMBERS if m not in members]
     if missing:
         shown = members[:10] + (["..."] if len(members) > 10 else [])
         raise ValueError(f"model {path} is a zip file but not a stable-baselines3 model: it "

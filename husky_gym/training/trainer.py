@@ -144,7 +144,8 @@ of the current rollout and exits with status 130 (twice: stop at once, unsaved).
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of train.py (the docs' flag table is generated from it)."""
     d = DEFAULTS
-    p = argparse.ArgumentParser(prog="train.py", description="Train PPO or SAC on a Husky env.",
+    p = argparse.ArgumentParser(prog="train.py",
+                                description="Train PPO, SAC, TQC or CrossQ on a Husky env.",
                                 epilog=_RESUME_HELP,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default=None,
@@ -194,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "implementation with SB3's API, for sac, tqc and crossq (the jax "
                         "extra; hyperparams/sbx/<algo>.yml); rllib: PPO from Ray RLlib, "
                         "sampling in EnvRunner processes on this machine or a Ray cluster (the "
-                        "ray extra; docs/distributed.md). On --resume the run's")
+                        "ray extra; docs/distributed.md); on --resume the run's")
     rllib = p.add_argument_group("RLlib backend (--backend rllib)")
     rllib.add_argument("--num-env-runners", type=_seed, default=None,
                        help="RLlib EnvRunner processes that sample, each with one native vector "
@@ -688,13 +689,12 @@ def train(args: TrainArgs, command: str | None = None) -> Path:
     after Ctrl-C (the state saved at a rollout boundary unless Ctrl-C came twice).
     """
     _check_counts(args)
+    _limit_xla_threads(args.threads)  # before anything runs on JAX (planning may import it)
     plan = _plan_resume(args) if args.resume else _plan_new(args)
     args = plan.args
     import torch
 
     torch.set_num_threads(args.threads)
-    if args.backend == "sbx":
-        _limit_jax_threads(args.threads)
     model, env, eval_env = _build(plan)
     try:
         if plan.run is not None and plan.total <= model.num_timesteps:
@@ -713,15 +713,13 @@ def train(args: TrainArgs, command: str | None = None) -> Path:
         eval_env.close()
 
 
-def _limit_jax_threads(threads: int) -> None:
-    """XLA's CPU threads, as --threads sets torch's, unless XLA_FLAGS says otherwise; XLA
-    reads the flags once, when JAX starts, so a JAX already started keeps its own."""
+def _limit_xla_threads(threads: int) -> None:
+    """With ``--threads 1``, XLA's CPU work on one thread too (SBX), unless XLA_FLAGS is set;
+    XLA reads the flags when its CPU backend starts, so one started before keeps its own."""
     import os
 
-    if "XLA_FLAGS" not in os.environ and "jax" not in sys.modules:
-        multi = "true" if threads > 1 else "false"
-        os.environ["XLA_FLAGS"] = (f"--xla_cpu_multi_thread_eigen={multi} "
-                                   f"intra_op_parallelism_threads={threads}")
+    if threads == 1 and "XLA_FLAGS" not in os.environ:
+        os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false"
 
 
 def _prepare_folder(plan: _Plan, command: str | None) -> Path:

@@ -83,6 +83,25 @@ def test_resume_continues_the_step_count(ppo_run: Path, tiny_hyperparams: Path) 
     assert len((run / "command.txt").read_text().splitlines()) == 2
 
 
+def test_a_run_recorded_without_a_backend_resumes_on_stable_baselines3(
+        ppo_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    import yaml
+    from stable_baselines3 import PPO
+
+    run = tmp_path / "ppo" / ppo_run.name
+    shutil.copytree(ppo_run, run)
+    recorded = yaml.safe_load((run / "args.yml").read_text())
+    recorded.pop("backend", None)  # runs from before SBX record none
+    (run / "args.yml").write_text(yaml.safe_dump(recorded))
+    steps = PPO.load(str(find_checkpoint(run)[1])).num_timesteps
+    train(TrainArgs(resume=str(run), timesteps=steps + 128, progress_bar=False, verbose=0))
+    assert PPO.load(str(run / "model.zip")).num_timesteps >= steps + 128
+    with pytest.raises(ValueError, match="--backend is 'sbx' but the run's is 'sb3'"):
+        train(TrainArgs(resume=str(run), backend="sbx", progress_bar=False, verbose=0))
+
+
 def test_sac_trains_saves_and_loads(tmp_path, tiny_hyperparams: Path) -> None:
     run = train(_args(tmp_path, tiny_hyperparams, env="HuskyNarrowPath-v0", algo="sac"))
     env = gym.make("HuskyNarrowPath-v0")
