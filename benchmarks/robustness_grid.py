@@ -20,7 +20,7 @@ from pathlib import Path
 
 from husky_gym.robot.params import ContactParams
 from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
-from husky_gym.training.evaluation.plots import policy_colours, policy_label
+from husky_gym.training.evaluation.plots import _pyplot, policy_colours, policy_label
 
 ENV_ID = "HuskyNarrowPathPush-v2"
 MU = ContactParams().friction  # the nominal foot friction, 0.6
@@ -42,11 +42,9 @@ GRID = {
 def grid_figure(rows: list[dict], points: list[str], point_of: dict[str, str],
                 policies: list[str], path: Path, episodes: int) -> None:
     """Success of each policy at each grid point as grouped bars with 95 % intervals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    plt = _pyplot()
 
     colours = policy_colours(policies)
     width = 0.8 / len(policies)

@@ -158,8 +158,8 @@ def run_kind(algo: str, backend: str = "sb3") -> str:
 
 def load(algo: str, env_id: str, path: Path | None = None, backend: str = "sb3") -> Hyperparams:
     """The entry for ``env_id`` in ``path`` (default: :func:`default_path`), checked."""
-    path = default_path(algo, backend) if path is None else Path(path)
     check_algo(algo, backend)
+    path = default_path(algo, backend) if path is None else Path(path)
     if not path.is_file():
         raise ValueError(f"hyperparameter file {path} does not exist")
     try:

@@ -32,8 +32,6 @@ from sbx import SAC, TQC, CrossQ
 
 __all__ = ["ResidualCrossQJax", "ResidualSACJax", "ResidualTQCJax", "SBX_CLASSES"]
 
-_NEW_PARAMETERS = {"mean_init_gain": 1.0, "residual_l2": 0.0}
-
 
 class _ActorTargets(NamedTuple):
     """What SBX hands its jitted actor update as ``target_entropy``: the entropy target and
@@ -207,8 +205,8 @@ def _with_signature(cls: type, base: type) -> None:
 
     signature = inspect.signature(base.__init__)
     params = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
-    params += [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default)
-               for name, default in _NEW_PARAMETERS.items()]
+    own = inspect.signature(_ResidualOptions.__init__).parameters.values()
+    params += [p for p in own if p.kind is p.KEYWORD_ONLY]
 
     def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
         _ResidualOptions.__init__(self, *args, **kwargs)
