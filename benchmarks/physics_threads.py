@@ -9,8 +9,9 @@ physics steps. Ways:
 - loop: a plain Python loop of mj_step(nstep=...) over the robots' MjData (one thread)
 - py-threads: persistent Python threads, one contiguous chunk of robots each, around mj_step
   (which releases the GIL); the calling thread steps the first chunk
-- sim-batch: ``HuskySimBatch.step``, MuJoCo's ``mujoco.batch.Batch`` (persistent, the robots'
-  own models) that the envs run on, at 1 and 2 threads
+- sim-batch: ``HuskySimBatch.step``, MuJoCo's ``mujoco.batch.Batch`` (persistent) that the
+  envs run on, at 1 and 2 threads; its robots' models are equal here, so it steps them all on
+  one (``benchmarks/model_sharing.py`` compares that with a copy per robot)
 - rollout: ``mujoco.rollout.Rollout(nthread=...)`` on the per-robot models, the state in (time,
   qpos, qvel, act, warm start, controls) and out (mj_setState) copied every batch step; it
   leaves the MjData without contacts, forces or kinematics of the new state, so it is timed as

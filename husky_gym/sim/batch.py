@@ -5,9 +5,12 @@ threads): every state field is one (N, ...) array of the batch's state rows and 
 field one (N, ...) array it fills after each call, so reads and writes are numpy operations on
 whole arrays, with no Python per robot. Each robot has its own MjModel copy (domain
 randomisation changes model fields per robot), held by a ``HuskySim`` that stays the per-robot
-named accessor: ``robot(k)`` copies robot k's MjData into it first. Robot k of a batch computes
-exactly what a lone ``HuskySim`` on a copy of the model computes from the same inputs, to the
-bit, whatever N and the thread count.
+named accessor: ``robot(k)`` copies robot k's MjData into it first. While every robot's model
+parameters agree (no randomisation, or the same values set on all), the batch steps every robot
+on robot 0's model, equal to the others' to the bit, which keeps one model in cache instead of N
+(``benchmarks/model_sharing.py``); the first setter that makes them differ puts each robot back
+on its own. Robot k of a batch computes exactly what a lone ``HuskySim`` on a copy of the model
+computes from the same inputs, to the bit, whatever N and the thread count.
 
 Shapes follow the project's conventions: leading axis N (robots), feet (N, 4, ...) in the order
 FR, FL, BR, BL, joints (N, 12) leg-major (HF, HS, knee per leg), thrust (N, 4). Frames as in
@@ -87,10 +90,39 @@ def _physics_columns(state: np.ndarray, time: np.ndarray, qpos: np.ndarray, qvel
     return state[:, start[0]:start[0] + sum(sizes)]
 
 
+class _Parameter:
+    """What one model setter last wrote on each of N robots: the value's bits, or nothing yet
+    (the model as compiled). Robots with the same entry have the same model fields to the bit,
+    as the setters compute them from the compiled values and this value alone. ``uniform``:
+    every robot has the same entry."""
+
+    def __init__(self, n: int) -> None:
+        self.bits = np.zeros(n, dtype=np.uint64)
+        self.written = np.zeros(n, dtype=bool)
+        self.all_written = False  # stays True once every robot has a value
+        self.uniform = True
+
+    def record(self, robots: slice | np.ndarray, values: np.ndarray) -> None:
+        """The setter wrote ``values`` (float64, one per robot) on ``robots``."""
+        self.bits[robots] = values.view(np.uint64)
+        self.written[robots] = True
+        if not self.all_written:
+            self.all_written = bool(self.written.all())
+        self.uniform = (bool((self.bits == self.bits[0]).all()) if self.all_written
+                        else not self.written.any())
+
+
+# The per-robot setters, each a model parameter of its own (set_thrust_time_constant writes all
+# robots alike and needs none).
+_PARAMETERS = ("set_friction_scale", "set_trunk_mass_scale", "set_thrust_gain",
+               "set_servo_gain_scale", "set_beam_width")
+
+
 class HuskySimBatch:
     """N Husky robots of one model: per-robot models, stepped together on ``threads`` threads.
 
-    ``model`` is the template: each robot runs on its own copy, the template is not changed.
+    ``model`` is the template: each robot has its own copy, the template is not changed; while
+    the robots' copies are equal (``shares_model``) the batch steps them all on robot 0's.
     ``robot(k)`` is robot k's ``HuskySim`` (named reads, rendering) with its data copied from
     the batch at the call; writes to that data do not reach the batch. ``threads=1`` steps the
     robots on the calling thread; more threads run robots in parallel in C (MuJoCo's batch
@@ -110,6 +142,7 @@ class HuskySimBatch:
         self.threads = int(threads)
         self._sims: tuple[HuskySim, ...] = tuple(HuskySim(copy.copy(model))
                                                  for _ in range(self.n))
+        self._parameters = {name: _Parameter(self.n) for name in _PARAMETERS}
         self._setup(None)
 
     # -- set-up, also after unpickling: the MuJoCo batch, its bound fields, ids
@@ -121,8 +154,9 @@ class HuskySimBatch:
             raise ValueError("the model's actuators are not the 12 servos and 4 EDFs")
         batch = mujoco.batch.Batch(model, self.n, nthread=min(self.threads, self.n),
                                    persistent=True)
-        batch.set_models([s.model for s in self._sims])
         self._batch = batch
+        self._shared: bool | None = None
+        self._choose_models()
         # Live (N, ...) arrays: state fields are views of the batch's state rows (writes are the
         # robots' inputs and state at the next call), derived fields are refilled by each call.
         self._time, self._qpos, self._qvel, self._act = (
@@ -173,10 +207,24 @@ class HuskySimBatch:
             batch.state[:] = state
             batch.forward()
 
+    def _choose_models(self) -> None:
+        """Step every robot on robot 0's model while all robots' parameters agree, else each on
+        its own; MuJoCo's batch reads the models at every call, so edits need no new set-up."""
+        shared = all(p.uniform for p in self._parameters.values())
+        if shared != self._shared:
+            self._batch.set_models(self._sims[0].model if shared
+                                   else [s.model for s in self._sims])
+            self._shared = shared
+
+    @property
+    def shares_model(self) -> bool:
+        """Whether the batch steps every robot on robot 0's model (all models equal)."""
+        return bool(self._shared)
+
     # -- pickling: the models, the state rows; MuJoCo's batch is rebuilt
     def __getstate__(self) -> dict[str, Any]:
         return {"n": self.n, "threads": self.threads, "_sims": self._sims,
-                "state": self._batch.state.copy()}
+                "_parameters": self._parameters, "state": self._batch.state.copy()}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         rows = state.pop("state")
@@ -214,7 +262,8 @@ class HuskySimBatch:
 
     @property
     def models(self) -> tuple[mujoco.MjModel, ...]:
-        """Each robot's MjModel (the batch runs on these; edit them through the setters)."""
+        """Each robot's MjModel (the batch runs on these, or on the first alone while they are
+        equal: edit them through the setters)."""
         return tuple(s.model for s in self._sims)
 
     # -- time and stepping
@@ -394,11 +443,15 @@ class HuskySimBatch:
 
     # -- model parameters (domain randomisation), masked robots
     def _each(self, setter: str, name: str, value: Any, mask: Any) -> None:
-        """``HuskySim.<setter>(value[k])`` on each masked robot's model; value (N,)."""
+        """``HuskySim.<setter>(value[k])`` on each masked robot's model; value (N,). The batch
+        then steps the robots on one model or on their own, as their parameters now agree."""
         values = self._rows(name, value, ())
         ids = self._selected(mask)
+        robots = slice(None) if ids is None else ids
         for k in range(self.n) if ids is None else ids.tolist():
             getattr(self._sims[k], setter)(float(values[k]))
+        self._parameters[setter].record(robots, values[robots])
+        self._choose_models()
 
     def set_friction_scale(self, scale: Any, mask: Any = None) -> None:
         """(N,) sliding friction of every geom = nominal x scale."""

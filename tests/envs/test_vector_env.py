@@ -24,13 +24,20 @@ def _vec(env_id: str, n: int, **kwargs) -> gym.vector.VectorEnv:
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
 
 
-@pytest.mark.parametrize("base_thrust", ["none", "pid", "mpc"])
-def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str) -> None:
+# Randomisation off: the robots' models agree and the batch steps them all on one.
+NOMINAL = {k: v for k, v in REALISM.items() if not k.endswith("_range")}
+
+
+@pytest.mark.parametrize(("base_thrust", "realism"), [("none", REALISM), ("pid", REALISM),
+                                                      ("mpc", REALISM), ("none", NOMINAL)])
+def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str,
+                                                        realism: dict) -> None:
     n, seed, steps = 3, 11, 1000
-    kwargs = {**REALISM, "base_thrust": base_thrust, "max_roll": 0.3}
+    kwargs = {**realism, "base_thrust": base_thrust, "max_roll": 0.3}
     vec = _vec("HuskyNarrowPath-v1", n, **kwargs)
     singles = [gym.make("HuskyNarrowPath-v1", **kwargs) for _ in range(n)]
     obs, info = vec.reset(seed=seed)
+    assert vec.unwrapped.batch.sim.shares_model == (realism is NOMINAL)
     for k, env in enumerate(singles):
         o, i = env.reset(seed=seed + k)
         assert np.array_equal(obs[k], o)

@@ -254,6 +254,60 @@ def test_pickling_mid_run_continues_identically(beam_model) -> None:
     copy_.close()
 
 
+# (setter, values, mask, whether the robots' models agree afterwards): each phase of
+# test_robots_share_one_model_while_their_parameters_agree; None masks all robots.
+_PHASES = (
+    ("set_friction_scale", (1.0, 1.0, 1.0), None, True),
+    ("set_trunk_mass_scale", (1.0, 1.0, 1.0), (False, True, False), False),  # 0, 2 as compiled
+    ("set_trunk_mass_scale", (1.0, 1.0, 1.0), None, True),
+    ("set_thrust_gain", (1.0, 0.9, 1.0), (False, True, False), False),
+    ("set_thrust_gain", (0.9, 0.9, 0.9), (True, False, True), True),
+    ("set_beam_width", (0.08, 0.08, 0.1), None, False),
+    ("set_servo_gain_scale", (1.1, 1.1, 1.1), None, False),  # the widths still differ
+    ("set_beam_width", (0.08, 0.08, 0.08), (False, False, True), True),
+    ("set_trunk_mass_scale", (1.2, 0.8, 1.0), None, False),
+)
+
+
+def test_robots_share_one_model_while_their_parameters_agree(beam_model) -> None:
+    n = 3
+    batch = HuskySimBatch(beam_model, n, threads=2)
+    sims = [HuskySim(copy.copy(beam_model)) for _ in range(n)]
+    assert batch.shares_model  # nothing set: every robot's model is the template's copy
+    batch.reset()
+    for sim in sims:
+        sim.reset()
+    drive = _Drive(n, seed=7)
+    for setter, values, mask, agree in _PHASES:
+        m = None if mask is None else np.array(mask)
+        getattr(batch, setter)(np.array(values), m)
+        for k, sim in enumerate(sims):
+            if m is None or m[k]:
+                getattr(sim, setter)(values[k])
+        assert batch.shares_model == agree, setter
+        if setter == "set_trunk_mass_scale":  # mj_setConst leaves a lone sim at qpos0
+            batch.reset()
+            for sim in sims:
+                sim.reset()
+        assert pickle.loads(pickle.dumps(batch)).shares_model == agree
+        for k, sim in enumerate(sims):
+            assert pickle.dumps(batch.models[k]) == pickle.dumps(sim.model), k
+        for _ in range(4):  # mostly mid-run: the batch goes on from its state on other models
+            q, thrust, push = drive(batch.read().joint_positions)
+            batch.set_joint_targets(q)
+            batch.set_thrust(thrust)
+            batch.apply_trunk_force(push)
+            batch.step(5)
+            for k, sim in enumerate(sims):
+                sim.set_joint_targets(q[k])
+                sim.set_thrust(thrust[k])
+                sim.apply_trunk_force(push[k])
+                sim.step(5)
+                assert np.array_equal(_state(batch.robot(k)), _state(sim)), (setter, k)
+        _assert_reading_is_the_getters(batch.read(), sims)
+    batch.close()
+
+
 def test_diverged_flags_only_the_blown_up_robot(beam_model) -> None:
     batch = HuskySimBatch(beam_model, 3, threads=2)
     batch.set_thrust_gain(np.array([1.0, 1e6, 1.0]))
