@@ -36,10 +36,11 @@ def servo_power(torque_nm: np.ndarray, velocity_rad_s: np.ndarray,
     current = np.abs(torque_nm) / servo.torque_constant_nm_per_a
     per_servo = (current * current * servo.winding_resistance_ohm
                  + np.maximum(torque_nm * velocity_rad_s, 0.0))
-    power = np.full(per_servo.shape[:-1], servo.supply_voltage_v * servo.idle_current_a
-                    * per_servo.shape[-1])
-    for j in range(per_servo.shape[-1]):  # column by column: the same bits for any N
-        power += per_servo[..., j]
+    # The idle draw, then each servo's column in order (running sums): the same bits for any N.
+    terms = np.empty((*per_servo.shape[:-1], per_servo.shape[-1] + 1))
+    terms[..., 0] = servo.supply_voltage_v * servo.idle_current_a * per_servo.shape[-1]
+    terms[..., 1:] = per_servo
+    power = np.add.accumulate(terms, axis=-1)[..., -1].copy()
     return power, power / servo.supply_voltage_v
 
 

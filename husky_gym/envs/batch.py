@@ -173,18 +173,15 @@ class HuskyBatch:
             self._advance_curriculum(robots)
         self._randomise(mask)
         self._mu[robots] = self.sim.friction_coefficient(robots)
-        self.sim.reset(mask, forward=False)  # forward() below, after the state is written
         noise = cfg.reset_noise_scale
         rest = self.pipeline.reset(mask)
         # The keyframe stands under the hips; another stance width stands at the gait's rest.
-        start = self.sim.joint_positions() if cfg.stance_width is None else rest
         q, qd = np.zeros((self.n, 12)), np.zeros((self.n, 12))
-        for i in robots:
+        standing = self.sim.standing_joint_positions if cfg.stance_width is None else None
+        for i in robots.tolist():
             rng = self.rngs[i]
-            q[i] = start[i] + rng.uniform(-noise, noise, 12)
+            q[i] = (rest[i] if standing is None else standing) + rng.uniform(-noise, noise, 12)
             qd[i] = rng.uniform(-noise, noise, 12)
-        self.sim.set_joint_state(q, qd, mask)
-        self.sim.set_joint_targets(rest, mask)
         if self.controller is not None:
             self.controller.reset(mask)
         self.state.clear(mask, cfg.gait_rate)
@@ -193,10 +190,9 @@ class HuskyBatch:
                 self.state.next_push[i] = self.rngs[i].uniform(*cfg.push_interval)
         if cfg.has_speed_command:
             self._draw_commands(robots, np.zeros(len(robots)))
-        # The EDFs start spooled up at the bias, the PID's output at zero error too.
-        self.sim.set_thrust(self._idle, mask)
-        self.sim.set_thrust_state(self._idle, mask)
-        self.sim.forward(mask)
+        # The robots start at the keyframe with that joint state; the EDFs spooled up at the
+        # bias, the PID's output at zero error too.
+        self.sim.start(q, qd, rest, self._idle, mask)
         fresh = self._measure(robots)
         self.measured = fresh if self.measured is None else self.measured.put(robots, fresh)
         self.last_obs[robots] = signals.observation(fresh, self.state.previous_action[robots],

@@ -118,18 +118,24 @@ def _merge(new: object, old: object, keep: np.ndarray) -> object:
     return type(new)(**fields)
 
 
-def _put(full: object, rows: object, robots: np.ndarray) -> object:
-    """``full`` with the rows ``robots`` replaced by ``rows`` (measurements, readings, cone
-    metrics), in new arrays."""
-    if isinstance(full, np.ndarray):
-        out = full.copy()
-        out[robots] = rows
-        return out
-    if isinstance(full, tuple):  # ConeMetrics
-        return type(full)(*(_put(a, b, robots) for a, b in zip(full, rows)))
-    fields = {name: _put(getattr(full, name), getattr(rows, name), robots)
-              for name in full.__dataclass_fields__}  # type: ignore[attr-defined]
-    return type(full)(**fields)
+def _put_rows(full: np.ndarray, rows: np.ndarray, robots: np.ndarray) -> np.ndarray:
+    out = full.copy()
+    out[robots] = rows
+    return out
+
+
+def _put(full: Measurement, rows: Measurement, robots: np.ndarray) -> Measurement:
+    """``full`` with the rows ``robots`` replaced by ``rows``, in new arrays."""
+    reading = SimReading(*(_put_rows(a, b, robots) for a, b in
+                           zip(_fields(full.sim), _fields(rows.sim))))
+    cone = ConeMetrics(*(_put_rows(a, b, robots) for a, b in zip(full.cone, rows.cone)))
+    return Measurement(reading, cone, *(_put_rows(a, b, robots) for a, b in
+                                        zip(_fields(full)[2:], _fields(rows)[2:])))
+
+
+def _fields(record: object) -> list:
+    """The field values of a dataclass instance, in field order."""
+    return [getattr(record, name) for name in record.__dataclass_fields__]  # type: ignore
 
 
 __all__ = ["Measurement", "measure"]

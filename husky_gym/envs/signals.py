@@ -26,11 +26,9 @@ BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
 
 
 def _row_sum(x: np.ndarray) -> np.ndarray:
-    """Sum over the last axis, added column by column (the same bits for any batch size)."""
-    total = x[..., 0].copy()
-    for j in range(1, x.shape[-1]):
-        total += x[..., j]
-    return total
+    """Sum over the last axis, added column by column (the same bits for any batch size): the
+    last of the running sums, which add one column at a time in order."""
+    return np.add.accumulate(x, axis=-1)[..., -1].copy()
 
 
 def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,

@@ -102,6 +102,12 @@ class _Parameter:
         self.all_written = False  # stays True once every robot has a value
         self.uniform = True
 
+    def changed(self, robots: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """(len(robots),) bool: whether writing ``values`` (float64, one per robot of the
+        index array) would change the robot's entry (a robot with the same bits written has
+        those model fields already)."""
+        return ~self.written[robots] | (self.bits[robots] != values.view(np.uint64))
+
     def record(self, robots: slice | np.ndarray, values: np.ndarray) -> None:
         """The setter wrote ``values`` (float64, one per robot) on ``robots``."""
         self.bits[robots] = values.view(np.uint64)
@@ -176,8 +182,14 @@ class HuskySimBatch:
         self._thruster_index = _index(first._thrusters)
         self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
         self._bad_warnings = _index(np.array(first._bad_warnings))
+        # The same columns as index arrays, for writes to some rows.
+        self._joint_q_ids, self._joint_v_ids = first._joint_qpos, first._joint_dof
+        self._servo_ids, self._thruster_ids = first._servos, first._thrusters
+        self._thrust_act_ids = np.asarray(model.actuator_actadr[first._thrusters])
         self._max_thrust = np.stack([s.max_thrust_n for s in self._sims])
         self._keyframe = first.keyframe_id
+        self._standing_q = model.key_qpos[self._keyframe, first._joint_qpos].copy()
+        self._friction = np.array([s.friction_coefficient() for s in self._sims])
         # The sensor blocks read() copies (see husky_gym.robot.model): foot positions (12),
         # foot velocities (12), CoM position (3) and velocity (3), world frame; then the foot
         # geoms' contact slots and the trunk's and propulsion unit's contact counts.
@@ -436,6 +448,37 @@ class HuskySimBatch:
         self._write(self._qpos, self._joint_q_cols, q, mask)
         self._write(self._qvel, self._joint_v_cols, qd, mask)
 
+    def start(self, q: Any, qd: Any, q_target: Any, thrust_n: Any, mask: Any = None) -> None:
+        """Start the masked robots' episodes: each back to the standing keyframe (as
+        ``reset``), then (N, 12) joint angles (rad) and velocities (rad/s), (N, 12) servo
+        targets (rad) and (N, 4) EDF thrust, commanded and lagged alike (as if spooled up), N,
+        written as ``set_joint_state``, ``set_joint_targets``, ``set_thrust`` and
+        ``set_thrust_state`` write them, and the forward dynamics computed."""
+        q, qd = self._rows("q", q, (12,)), self._rows("qd", qd, (12,))
+        q_target = self._rows("q_target", q_target, (12,))
+        thrust = self._rows("thrust_n", thrust_n, (4,))
+        ids = self._selected(mask)
+        if ids is None:
+            rows, max_thrust = slice(None), self._max_thrust
+        elif ids.size:
+            q, qd, q_target, thrust = q[ids], qd[ids], q_target[ids], thrust[ids]
+            rows, max_thrust = ids[:, None], self._max_thrust[ids]
+        else:
+            return
+        batch_ids = None if ids is None else ids.astype(np.int32)
+        self._batch.reset(batch_ids, keyframe=self._keyframe, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._qpos[rows, self._joint_q_ids] = q
+        self._qvel[rows, self._joint_v_ids] = qd
+        self._ctrl[rows, self._servo_ids] = q_target
+        self._ctrl[rows, self._thruster_ids] = np.minimum(np.maximum(thrust, 0.0), max_thrust)
+        self._act[rows, self._thrust_act_ids] = thrust
+        self._batch.forward(batch_ids)
+
+    @property
+    def standing_joint_positions(self) -> np.ndarray:
+        """(12,) joint angles of the standing keyframe, rad (what ``reset`` sets; a copy)."""
+        return self._standing_q.copy()
+
     def set_velocity(self, qvel: Any, mask: Any = None) -> None:
         """(N, nv) whole generalised velocity of the masked robots (free joint first)."""
         qvel = self._rows("qvel", qvel, (self._qvel.shape[1],))
@@ -443,14 +486,26 @@ class HuskySimBatch:
 
     # -- model parameters (domain randomisation), masked robots
     def _each(self, setter: str, name: str, value: Any, mask: Any) -> None:
-        """``HuskySim.<setter>(value[k])`` on each masked robot's model; value (N,). The batch
-        then steps the robots on one model or on their own, as their parameters now agree."""
+        """``HuskySim.<setter>(value[k])`` on each masked robot's model whose last value of
+        this parameter has other bits (the same value again would write the same fields);
+        value (N,). The batch then steps the robots on one model or on their own, as their
+        parameters now agree."""
         values = self._rows(name, value, ())
         ids = self._selected(mask)
-        robots = slice(None) if ids is None else ids
-        for k in range(self.n) if ids is None else ids.tolist():
-            getattr(self._sims[k], setter)(float(values[k]))
-        self._parameters[setter].record(robots, values[robots])
+        if ids is None:
+            ids = np.arange(self.n)
+        parameter = self._parameters[setter]
+        picked = values[ids]
+        changed = parameter.changed(ids, picked)
+        if not changed.any():  # every robot has these values already
+            return
+        ids, picked = ids[changed], picked[changed]
+        sims = self._sims
+        for k, v in zip(ids.tolist(), picked.tolist()):
+            getattr(sims[k], setter)(v)
+        if setter == "set_friction_scale":
+            self._friction[ids] = [sims[k].friction_coefficient() for k in ids.tolist()]
+        parameter.record(ids, picked)
         self._choose_models()
 
     def set_friction_scale(self, scale: Any, mask: Any = None) -> None:
@@ -481,9 +536,8 @@ class HuskySimBatch:
 
     def friction_coefficient(self, robots: np.ndarray | None = None) -> np.ndarray:
         """(N,) sliding friction of the feet against the scene (or of the robots of the index
-        array ``robots``)."""
-        sims = self._sims if robots is None else [self._sims[k] for k in robots]
-        return np.array([s.friction_coefficient() for s in sims])
+        array ``robots``), as the models have it since the last ``set_friction_scale``."""
+        return self._friction.copy() if robots is None else self._friction[robots]
 
     def beam_width(self) -> np.ndarray:
         """(N,) beam width, m (beam scene only)."""

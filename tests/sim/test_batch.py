@@ -366,6 +366,37 @@ def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
         one.set_controls(q, thrust[:2], force)
 
 
+def test_start_is_the_reset_the_writes_and_forward(beam_model) -> None:
+    rng = np.random.default_rng(5)
+    n = 4
+    mask = np.array([True, False, True, True])
+    one, many = HuskySimBatch(beam_model, n), HuskySimBatch(beam_model, n)
+    for batch in (one, many):
+        batch.reset()
+        batch.set_thrust(np.full((n, 4), 7.0))
+        batch.step(3)
+    standing = one.standing_joint_positions
+    alone = HuskySim(copy.copy(beam_model))
+    alone.reset()
+    np.testing.assert_array_equal(standing, alone.joint_positions())
+    q = standing + rng.uniform(-0.01, 0.01, (n, 12))
+    qd = rng.uniform(-0.01, 0.01, (n, 12))
+    target = rng.uniform(-0.5, 0.5, (n, 12))
+    thrust = rng.uniform(-5.0, 30.0, (n, 4))  # outside [0, max] too: the command is clipped
+    one.start(q, qd, target, thrust, mask)
+    many.reset(mask, forward=False)
+    many.set_joint_state(q, qd, mask)
+    many.set_joint_targets(target, mask)
+    many.set_thrust(thrust, mask)
+    many.set_thrust_state(thrust, mask)
+    many.forward(mask)
+    for k in range(n):
+        a, b = one.robot(k), many.robot(k)
+        for field in ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "sensordata", "xpos"):
+            assert np.array_equal(getattr(a.data, field), getattr(b.data, field)), (k, field)
+    np.testing.assert_array_equal(one.read().joint_positions, many.read().joint_positions)
+
+
 def test_bad_arguments_fail_clearly(beam_model) -> None:
     with pytest.raises(ValueError, match="n "):
         HuskySimBatch(beam_model, 0)
