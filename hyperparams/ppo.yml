@@ -69,7 +69,7 @@ HuskyNarrowPathSpeed-v0:
     trunk_mass_range: [0.9, 1.1]
     thrust_gain_range: [0.9, 1.1]
     beam_width_range: [0.9, 1.1]
-    residual_scale: [0.01, 0.01, 0.01]
+    residual_scale: [0.03, 0.01, 0.01]  # 3 cm forward: the stride's length to walk faster with
 
 # The ids as released (their observation's previous_action lags one step) train as their newer
 # versions; HuskyNarrowPathPush-v0 as the narrow path.
