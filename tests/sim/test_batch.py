@@ -22,6 +22,27 @@ def beam_model() -> mujoco.MjModel:
     return build_model(RobotParams(foot=FootParams(kind="cross")), SceneParams(name="beam"))
 
 
+def _drive_alike(batch: HuskySimBatch, sims: list[HuskySim], drive: _Drive, steps: int,
+                 label: str = "", read_each_step: bool = False) -> None:
+    """``steps`` steps of the same drive on the batch and on the lone sims; robot k's state
+    equals sim k's to the bit after each (and the batch's reading the sims' getters, with
+    ``read_each_step``)."""
+    for _ in range(steps):
+        q, thrust, push = drive(batch.read().joint_positions)
+        batch.set_joint_targets(q)
+        batch.set_thrust(thrust)
+        batch.apply_trunk_force(push)
+        batch.step(5)
+        for k, sim in enumerate(sims):
+            sim.set_joint_targets(q[k])
+            sim.set_thrust(thrust[k])
+            sim.apply_trunk_force(push[k])
+            sim.step(5)
+            assert np.array_equal(_state(batch.robot(k)), _state(sim)), (label, k)
+        if read_each_step:
+            _assert_reading_is_the_getters(batch.read(), sims)
+
+
 def _state(sim: HuskySim) -> np.ndarray:
     """Everything mj_step integrates from (time, qpos, qvel, act, warm start, inputs, ...)."""
     out = np.empty(mujoco.mj_stateSize(sim.model, _INTEGRATION))
@@ -110,20 +131,7 @@ def test_batch_equals_lone_sims_to_the_bit(beam_model, n: int, threads: int) -> 
     np.testing.assert_array_equal(batch.friction_coefficient(),
                                   [s.friction_coefficient() for s in sims])
     np.testing.assert_array_equal(batch.total_mass_kg, [s.total_mass_kg for s in sims])
-    drive = _Drive(n, seed=2)
-    for _ in range(20):
-        q, thrust, push = drive(batch.read().joint_positions)
-        batch.set_joint_targets(q)
-        batch.set_thrust(thrust)
-        batch.apply_trunk_force(push)
-        batch.step(5)
-        for k, sim in enumerate(sims):
-            sim.set_joint_targets(q[k])
-            sim.set_thrust(thrust[k])
-            sim.apply_trunk_force(push[k])
-            sim.step(5)
-            assert np.array_equal(_state(batch.robot(k)), _state(sim)), k
-        _assert_reading_is_the_getters(batch.read(), sims)
+    _drive_alike(batch, sims, _Drive(n, seed=2), 20, read_each_step=True)
     assert not batch.diverged().any()
     batch.close()
 
@@ -292,18 +300,8 @@ def test_robots_share_one_model_while_their_parameters_agree(beam_model) -> None
         assert pickle.loads(pickle.dumps(batch)).shares_model == agree
         for k, sim in enumerate(sims):
             assert pickle.dumps(batch.models[k]) == pickle.dumps(sim.model), k
-        for _ in range(4):  # mostly mid-run: the batch goes on from its state on other models
-            q, thrust, push = drive(batch.read().joint_positions)
-            batch.set_joint_targets(q)
-            batch.set_thrust(thrust)
-            batch.apply_trunk_force(push)
-            batch.step(5)
-            for k, sim in enumerate(sims):
-                sim.set_joint_targets(q[k])
-                sim.set_thrust(thrust[k])
-                sim.apply_trunk_force(push[k])
-                sim.step(5)
-                assert np.array_equal(_state(batch.robot(k)), _state(sim)), (setter, k)
+        # mostly mid-run: the batch goes on from its state on other models
+        _drive_alike(batch, sims, drive, 4, setter)
         _assert_reading_is_the_getters(batch.read(), sims)
     batch.close()
 
