@@ -158,10 +158,13 @@ class HuskyVectorEnv(gym.vector.VectorEnv):
         return self._renderer.render(self.render_mode)
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
+        # A constructor that raised (bad kwargs) leaves an env without them; Gymnasium's
+        # VectorEnv.__del__ closes it all the same.
+        if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None
-        self.batch.sim.close()
+        if getattr(self, "batch", None) is not None:
+            self.batch.sim.close()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

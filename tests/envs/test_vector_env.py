@@ -3,6 +3,9 @@ conventions (spaces, seeding, SAME_STEP autoreset, ``_key`` masks, close); the S
 
 from __future__ import annotations
 
+import gc
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -138,9 +141,14 @@ def test_seeding_lists_and_partial_reset() -> None:
     ({"num_envs": 2, "render_mode": "human"}, "render_mode"),
     ({"num_envs": 2, "bogus": 1}, "bogus"),
 ])
-def test_bad_arguments_name_the_parameter(kwargs: dict, message: str) -> None:
+def test_bad_arguments_name_the_parameter(kwargs: dict, message: str,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    unraisable: list = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
     with pytest.raises(ValueError, match=message):
         gym.make_vec("HuskyWalk-v1", vectorization_mode="vector_entry_point", **kwargs)
+    gc.collect()  # the half-built env is closed when collected, without an error
+    assert [u.exc_value for u in unraisable] == []
 
 
 def test_bad_actions_are_errors_and_change_nothing() -> None:
