@@ -64,15 +64,18 @@ def _look_at_quat(offset: Sequence[float]) -> list[float]:
 
 
 def _add_world(spec: mujoco.MjSpec, robot: RobotParams, scene: SceneParams) -> None:
+    # Small procedural textures: every robot of a batch holds its own model copy, and the
+    # 512 / 256 px ones cost 1.97 MB per copy for a 480 x 480 image that differs by at most one
+    # grey level (mean 0.05) from this 64 / 32 px pair (30 kB).
     spec.add_texture(
         name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.28, 0.32, 0.36], rgb2=[0.2, 0.23, 0.26], width=512, height=512,
+        rgb1=[0.28, 0.32, 0.36], rgb2=[0.2, 0.23, 0.26], width=64, height=64,
     )
     spec.add_texture(
         name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-        rgb1=[0.45, 0.6, 0.75], rgb2=[0.05, 0.05, 0.08], width=256, height=256,
+        rgb1=[0.45, 0.6, 0.75], rgb2=[0.05, 0.05, 0.08], width=32, height=32,
     )
     grid = spec.add_material(name="grid", texrepeat=[8, 8], reflectance=0.1)
     grid.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"

@@ -37,6 +37,13 @@ def test_mass_matches_parameter_source(scene_model: mujoco.MjModel) -> None:
     np.testing.assert_allclose(trunk.ipos, PARAMS.trunk.com_offset_m)
 
 
+def test_model_copies_stay_small(scene_model: mujoco.MjModel) -> None:
+    """Every robot of a batch holds its own model copy: the procedural textures (the largest
+    arrays of the model) stay a few tens of kB, not the 1.97 MB the 512 / 256 px ones took."""
+    assert scene_model.ntex == 2
+    assert scene_model.tex_data.nbytes <= 64 * 1024
+
+
 def test_geometry_and_ranges_match_parameter_source(scene_model: mujoco.MjModel) -> None:
     m = scene_model
     ranges = np.array(PARAMS.leg.joint_range_rad)
