@@ -333,6 +333,13 @@ class EnvConfig:
         return cls(**kwargs)
 
 
+def without_curriculum(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env kwargs less the ``curriculum_*`` ones: evaluations (in training and after) run
+    every robot at the conditions the kwargs set, not at a level that moves with its episodes,
+    so their figures compare from one evaluation to the next."""
+    return {k: v for k, v in env_kwargs.items() if not k.startswith("curriculum_")}
+
+
 def _python_value(value: Any, as_float: bool) -> Any:
     """numpy scalars as Python ones, sequences and arrays as tuples, ints as floats where the
     field holds floats. Anything else is left for validation to name."""

@@ -55,6 +55,7 @@ import numpy as np
 import yaml
 from gymnasium.vector import AutoresetMode
 
+from husky_gym.envs.config import without_curriculum
 from husky_gym.training import hyperparams as hp
 from husky_gym.training import run_state
 
@@ -952,7 +953,7 @@ def _evaluate(plan: _Plan, run: Path, algo: Any, steps: int, seeds: list[int],
     best = history.best_mean_reward
     returns, lengths, successes = [], [], []
     for i in range(0, len(seeds), _MAX_EVAL_ROBOTS):
-        r, n, s = evaluate_actor(module, args.env, plan.params.env_kwargs,
+        r, n, s = evaluate_actor(module, args.env, without_curriculum(plan.params.env_kwargs),
                                  seeds[i:i + _MAX_EVAL_ROBOTS], args.sim_threads)
         returns += r
         lengths += n

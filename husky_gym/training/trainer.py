@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from husky_gym.envs.config import without_curriculum
 from husky_gym.training import hyperparams as hp
 from husky_gym.training import run_state
 from husky_gym.training.run_state import CHECKPOINT_RE, State, vecnormalize_for
@@ -601,8 +602,9 @@ def _build(plan: _Plan) -> tuple[Any, Any, Any]:
                      args.sim_threads)
     # The native vector env runs an evaluation's episodes side by side (up to 16 at once).
     eval_robots = min(args.eval_episodes, _MAX_EVAL_ROBOTS) if args.vec_env == "native" else 1
-    eval_env = _make_envs(args.env, args.vec_env, eval_robots, params.env_kwargs,
-                          seed + _EVAL_SEED_OFFSET, args.sim_threads)
+    eval_env = _make_envs(args.env, args.vec_env, eval_robots,
+                          without_curriculum(params.env_kwargs), seed + _EVAL_SEED_OFFSET,
+                          args.sim_threads)
     try:
         if params.normalize is not None:
             if plan.state is not None:

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from husky_gym.envs.config import without_curriculum
+
 METRICS = ("success", "distance_m", "mean_speed_mps", "rms_roll_deg", "max_roll_deg",
            "cone_violation_rate", "mean_slip_mps", "thrust_impulse_ns", "thrust_energy_j",
            "cost_of_transport", "servo_power_w", "servo_current_a", "control_time_us")
@@ -237,8 +239,7 @@ def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
     from husky_gym import policies
 
     name = policies.check_name(name)
-    kwargs = {} if name in policies.BASELINES else _training_kwargs(name)
-    kwargs = {k: v for k, v in kwargs.items() if not k.startswith("curriculum_")}
+    kwargs = {} if name in policies.BASELINES else without_curriculum(_training_kwargs(name))
     return {**kwargs, **spec.kwargs}
 
 
