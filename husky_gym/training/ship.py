@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -77,6 +78,19 @@ def plot_learning_curves(runs: list[Path], max_steps: int, out: Path, title: str
     return out
 
 
+def _overrides(args: dict) -> str:
+    """The run's command-line steps and env kwargs, as train.py arguments ("" if none)."""
+    text = f" --timesteps {args['timesteps']}" if args.get("timesteps") else ""
+    kwargs = args.get("env_kwargs") or {}
+    if kwargs:
+        def literal(v: object) -> str:
+            return repr(tuple(v) if isinstance(v, list) else v).replace(" ", "")
+
+        text += " --env-kwargs " + " ".join(shlex.quote(f"{k}={literal(v)}")
+                                            for k, v in kwargs.items())
+    return text
+
+
 def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_steps: int) -> str:
     args = yaml.safe_load((run / "args.yml").read_text())
     config = yaml.safe_load((run / "config.yml").read_text())
@@ -94,9 +108,11 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
         "## Training",
         "",
         f"- command run: `{command}`",
-        f"- to reproduce (the repo's `hyperparams/{args['algo']}.yml` entry for the id): "
-        f"`python train.py --algo {args['algo']} --env {args['env']} --seed {args['seed']} "
-        f"--eval-freq {args['eval_freq']} --eval-episodes {args['eval_episodes']}`",
+        f"- to reproduce (the repo's `hyperparams/{args['algo']}.yml` entry for the id"
+        + (", with the run's own steps and env kwargs over it" if _overrides(args) else "")
+        + f"): `python train.py --algo {args['algo']} --env {args['env']} --seed {args['seed']}"
+        f"{_overrides(args)} --eval-freq {args['eval_freq']} "
+        f"--eval-episodes {args['eval_episodes']}`",
         f"- env steps: {int(config['n_timesteps']):,}; training seed {args['seed']}",
         f"- wall time: {wall_time_s(run) / 60:.0f} min on a 2-core machine (from the run's "
         "file times)",
