@@ -1,7 +1,8 @@
 """Policies on HuskyNarrowPathPush-v2 off the conditions they were tuned or trained on.
 
     python benchmarks/robustness_grid.py --policies pid mpc ppo-narrowpath-push \
-        [--episodes 50] [--workers 2] [--out results/robustness_grid] [--points ...]
+        [--episodes 50] [--workers 2] [--out results/robustness_grid] [--points ...] \
+        [--with-rows EARLIER/results.json]
 
 Every grid point changes one condition from the nominal env (beam 0.1 m, friction 0.6, nominal
 trunk mass and thrust, 8-12 N pushes) and switches every domain randomisation off, so agents
@@ -70,6 +71,30 @@ def grid_figure(rows: list[dict], points: list[str], point_of: dict[str, str],
     plt.close(fig)
 
 
+def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
+                  running: list[str]) -> list[dict]:
+    """The rows of an earlier run's results.json for the policies not run now; it must cover
+    every grid point of this run with the same seeds."""
+    try:
+        earlier = json.loads(path.read_text())
+        rows, episodes = earlier["rows"], earlier["episodes"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise SystemExit(f"--with-rows {path}: not a robustness_grid results.json "
+                         f"({err})") from None
+    labels = {spec.label for spec in specs.values()}
+    kept = [r for r in rows if r["policy"] not in running and r["env"] in labels]
+    for policy in dict.fromkeys(r["policy"] for r in kept):
+        for label in labels:
+            ran = sorted(e["seed"] for e in episodes
+                         if e["policy"] == policy and e["env"] == label)
+            if ran != sorted(seeds):
+                raise SystemExit(f"--with-rows {path}: {policy} at {label} ran seeds "
+                                 f"{ran[:3]}... ({len(ran)}), this run {seeds[0]}-{seeds[-1]}")
+    if not kept:
+        raise SystemExit(f"--with-rows {path}: no rows of other policies at these points")
+    return kept
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policies", nargs="+", default=["pid", "mpc"])
@@ -78,16 +103,25 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--points", nargs="+", default=list(GRID), choices=list(GRID))
     p.add_argument("--out", type=Path, default=Path("results/robustness_grid"))
+    p.add_argument("--with-rows", type=Path, metavar="RESULTS_JSON",
+                   help="an earlier run's results.json over the same points and seeds: its "
+                   "other policies join the table and the figure without being run again "
+                   "(the episodes are seeded, so a rerun gives the same rows)")
     args = p.parse_args(argv)
 
     specs = {name: EnvSpec(ENV_ID, {**NOMINAL, **GRID[name]}) for name in args.points}
     label_to_point = {spec.label: name for name, spec in specs.items()}
     seeds = list(range(args.seed, args.seed + args.episodes))
+    earlier = ([] if args.with_rows is None
+               else _earlier_rows(args.with_rows, specs, seeds, args.policies))
+    policies = list(dict.fromkeys(r["policy"] for r in earlier)) + list(args.policies)
     episodes = evaluate(args.policies, list(specs.values()), seeds, args.workers,
                         progress=False)
-    rows = summarise(episodes)
+    rows = earlier + summarise(episodes)
     lines = [f"{ENV_ID}, seeds {seeds[0]}-{seeds[-1]} for every policy and grid point; "
-             "domain randomisation off",
+             "domain randomisation off"
+             + (f"; the rows of {', '.join(p for p in policies if p not in args.policies)} "
+                f"from {args.with_rows}" if args.with_rows is not None else ""),
              "",
              "| condition | policy | success (95 % CI) | distance m | RMS roll deg | "
              "cone viol. | EDF energy J | failures |",
@@ -105,7 +139,7 @@ def main(argv: list[str] | None = None) -> None:
     (args.out / "results.md").write_text(table + "\n")
     (args.out / "results.json").write_text(json.dumps(
         {"rows": rows, "episodes": [asdict(e) for e in episodes]}, indent=1, default=float))
-    grid_figure(rows, args.points, label_to_point, args.policies, args.out / "grid.png",
+    grid_figure(rows, args.points, label_to_point, policies, args.out / "grid.png",
                 args.episodes)
     print(f"wrote {args.out / 'results.md'}, results.json and grid.png")
 
