@@ -47,7 +47,11 @@ HuskyNarrowPathPush-v1: &push
     residual_scale: [0.01, 0.01, 0.01]
 
 # The pushed narrow path on the native vector env: the same recipe over 16 robots, rollouts of
-# 16 x 128 = 2048 steps as before (husky_gym/agents/ppo-narrowpath-push-v2).
+# 16 x 128 = 2048 steps as before (husky_gym/agents/ppo-narrowpath-push-v2). The robust agent
+# husky_gym/agents/ppo-narrowpath-push-v3 is this entry with 2 M steps and wider randomisation
+# over a 2 cm lateral foot residual: --timesteps 2000000 --env-kwargs
+# 'friction_range=(0.55,1.4)' 'trunk_mass_range=(0.8,1.2)' 'beam_width_range=(0.75,1.25)'
+# 'residual_scale=(0.01,0.02,0.01)' (its model card; make demo trains this entry as it is).
 HuskyNarrowPathPush-v2:
   <<: *push
   n_envs: 16
