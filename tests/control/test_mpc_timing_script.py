@@ -2,25 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "mpc_timing.py"
 
-
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("mpc_timing_benchmark", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_mpc_timing_runs_with_minimal_sizes(tmp_path: Path, capsys) -> None:
-    bench = _benchmark()
+def test_mpc_timing_runs_with_minimal_sizes(tmp_path: Path, capsys, load_benchmark) -> None:
+    bench = load_benchmark("mpc_timing")
     out = tmp_path / "timing.json"
     report = bench.main(["--episodes", "1", "--steps", "5", "--repeats", "1", "--inner", "1",
                          "--json", str(out)])

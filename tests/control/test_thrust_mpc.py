@@ -4,10 +4,8 @@ pickling), the solver's answer against a tight reference, and the trunk-levellin
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 import pickle
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -249,11 +247,8 @@ def test_bad_shapes_raise_naming_the_argument() -> None:
     assert z[0, 0] == 0.0 and z[1, 0] == 0.1
 
 
-def test_the_batch_benchmark_runs_at_minimal_sizes(capsys) -> None:
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "mpc_batch.py"
-    spec = importlib.util.spec_from_file_location("mpc_batch_benchmark", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+def test_the_batch_benchmark_runs_at_minimal_sizes(capsys, load_benchmark) -> None:
+    bench = load_benchmark("mpc_batch")
     report = bench.main(["--robots", "1", "3", "--steps", "2", "--repeats", "1",
                          "--options", "daqp", "osqp"])
     for n in ("1", "3"):

@@ -8,25 +8,12 @@ models, so both stand on four feet throughout.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "sim_to_sim.py"
 
-
-def _benchmark():
-    spec = importlib.util.spec_from_file_location("sim_to_sim_benchmark", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_roll_response_of_hrom_and_mujoco_agree_within_20_percent_over_0_3_s() -> None:
-    bench = _benchmark()
+def test_roll_response_of_hrom_and_mujoco_agree_within_20_percent_over_0_3_s(
+        load_benchmark) -> None:
+    bench = load_benchmark("sim_to_sim")
     hrom, mujoco = bench.run(step_n=1.0, bias_n=5.0, duration_s=0.3, hrom_dt_s=1e-4)
     # The comparison's premise: standing on all four feet, both rolling towards the right
     # (left EDFs push the left side up: positive roll).
