@@ -79,8 +79,9 @@ def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
         earlier = json.loads(path.read_text())
         rows, episodes = earlier["rows"], earlier["episodes"]
     except (OSError, ValueError, KeyError, TypeError) as err:
+        why = f"no {err} entry" if isinstance(err, KeyError) else str(err)
         raise SystemExit(f"--with-rows {path}: not a robustness_grid results.json "
-                         f"({err})") from None
+                         f"({why})") from None
     labels = {spec.label for spec in specs.values()}
     kept = [r for r in rows if r["policy"] not in running and r["env"] in labels]
     for policy in dict.fromkeys(r["policy"] for r in kept):
