@@ -72,9 +72,9 @@ def grid_figure(rows: list[dict], points: list[str], point_of: dict[str, str],
 
 
 def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
-                  running: list[str]) -> list[dict]:
-    """The rows of an earlier run's results.json for the policies not run now; it must cover
-    every grid point of this run with the same seeds."""
+                  running: list[str]) -> tuple[list[dict], list[dict]]:
+    """The rows and episodes of an earlier run's results.json for the policies not run now; it
+    must cover every grid point of this run with the same seeds."""
     try:
         earlier = json.loads(path.read_text())
         rows, episodes = earlier["rows"], earlier["episodes"]
@@ -93,7 +93,8 @@ def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
                                  f"{ran[:3]}... ({len(ran)}), this run {seeds[0]}-{seeds[-1]}")
     if not kept:
         raise SystemExit(f"--with-rows {path}: no rows of other policies at these points")
-    return kept
+    policies = {r["policy"] for r in kept}
+    return kept, [e for e in episodes if e["policy"] in policies and e["env"] in labels]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -113,8 +114,8 @@ def main(argv: list[str] | None = None) -> None:
     specs = {name: EnvSpec(ENV_ID, {**NOMINAL, **GRID[name]}) for name in args.points}
     label_to_point = {spec.label: name for name, spec in specs.items()}
     seeds = list(range(args.seed, args.seed + args.episodes))
-    earlier = ([] if args.with_rows is None
-               else _earlier_rows(args.with_rows, specs, seeds, args.policies))
+    earlier, earlier_episodes = (([], []) if args.with_rows is None
+                                 else _earlier_rows(args.with_rows, specs, seeds, args.policies))
     policies = list(dict.fromkeys(r["policy"] for r in earlier)) + list(args.policies)
     episodes = evaluate(args.policies, list(specs.values()), seeds, args.workers,
                         progress=False)
@@ -139,7 +140,8 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.md").write_text(table + "\n")
     (args.out / "results.json").write_text(json.dumps(
-        {"rows": rows, "episodes": [asdict(e) for e in episodes]}, indent=1, default=float))
+        {"rows": rows, "episodes": earlier_episodes + [asdict(e) for e in episodes]}, indent=1,
+        default=float))
     grid_figure(rows, args.points, label_to_point, policies, args.out / "grid.png",
                 args.episodes)
     print(f"wrote {args.out / 'results.md'}, results.json and grid.png")
