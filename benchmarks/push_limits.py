@@ -37,6 +37,7 @@ Sim: one push of 0.1 s at t = 3 s (random sign), the episode scored at 5 s, on t
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import warnings
 
@@ -58,19 +59,36 @@ MU = 0.6
 BIAS_FZ_N = 20.0  # 4 x the 5 N bias
 
 
-def bounds(tilt_deg: float, fz_n: float, half_width_m: float) -> dict[str, float]:
-    """The three bounds of the module doc, N s (the friction one as a force, N)."""
+@functools.cache
+def _pendulum(tilt_deg: float = 0.0) -> tuple[HROM, float, float, float, float]:
+    """The thrust MPC's pendulum (the free-flight HROM, its allocation about the CoM): the
+    HROM, m, h, I_s and omega = sqrt(m g h / I_s)."""
     robot = RobotParams(thruster=ThrusterParams(tilt_deg=tilt_deg))
-    # The thrust MPC's pendulum: the free-flight HROM, its allocation about the CoM.
     hrom = HROM(robot, options=HROMOptions(ground=False))
     m = hrom.mass_kg
     h, inertia = support_pendulum(hrom)
+    return hrom, m, h, inertia, math.sqrt(m * GRAVITY_MPS2 * h / inertia)
+
+
+def bounds(tilt_deg: float, fz_n: float, half_width_m: float) -> dict[str, float]:
+    """The three bounds of the module doc, N s (the friction one as a force, N)."""
+    hrom, m, h, inertia, omega = _pendulum(tilt_deg)
     roll = float(hrom.allocation.max_roll_torque(fz_n))
     g = GRAVITY_MPS2
     return {"roll_torque_nm": roll,
             "pendulum_ns": roll * math.sqrt(inertia / (m * g * h)) / h,
             "friction_n": MU * (m * g - fz_n),
-            "stepping_ns": inertia * math.sqrt(m * g * h / inertia) / h**2 * half_width_m}
+            "stepping_ns": inertia * omega / h**2 * half_width_m}
+
+
+@functools.cache
+def _thrusts(best_thrust: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The total thrusts held, N (the bias alone, or a grid up to the weight; the feet bear the
+    rest), and each one's centroidal-moment offset M / (m g), m."""
+    hrom, m, _, _, _ = _pendulum()
+    weight = m * GRAVITY_MPS2
+    fz = np.linspace(0.0, weight, 88) if best_thrust else np.array([BIAS_FZ_N])
+    return fz, np.array([float(hrom.allocation.max_roll_torque(f)) for f in fz]) / weight
 
 
 def capture_ceiling(half_width_m: float, delay_s: np.ndarray, step: bool = True,
@@ -79,14 +97,9 @@ def capture_ceiling(half_width_m: float, delay_s: np.ndarray, step: bool = True,
     delay_s after the push (step=False: none) and friction (module doc), vertical EDFs at the
     bias thrust or (best_thrust) at the best constant total thrust. delay_s: any shape; the
     result has its shape."""
-    hrom = HROM(RobotParams(), options=HROMOptions(ground=False))
-    m, g = hrom.mass_kg, GRAVITY_MPS2
-    h, inertia = support_pendulum(hrom)
-    omega = math.sqrt(m * g * h / inertia)
-    # The thrust held, N (the feet bear the rest of the weight).
-    fz = np.linspace(0.0, m * g, 88) if best_thrust else np.array([BIAS_FZ_N])
-    offset = np.array([float(hrom.allocation.max_roll_torque(f)) for f in fz]) / (m * g)
-    stop = np.sqrt(2.0 * m * MU * (m * g - fz) * half_width_m)
+    _, m, h, inertia, omega = _pendulum()
+    fz, offset = _thrusts(best_thrust)
+    stop = np.sqrt(2.0 * m * MU * (m * GRAVITY_MPS2 - fz) * half_width_m)
     delay = np.asarray(delay_s, dtype=float)[..., None]
     room = half_width_m * np.exp(-omega * delay) if step else 0.0
     lean = inertia * omega / h**2 * (offset + room)

@@ -98,6 +98,7 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
     curve = learning_curve(run, max_steps)
     best = int(np.argmax(curve["return"]))
     n_eval = np.load(run / "evaluations.npz")["ep_lengths"].shape[1]
+    overrides = _overrides(args)
     lines = [
         f"# {name}",
         "",
@@ -109,9 +110,9 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
         "",
         f"- command run: `{command}`",
         f"- to reproduce (the repo's `hyperparams/{args['algo']}.yml` entry for the id"
-        + (", with the run's own steps and env kwargs over it" if _overrides(args) else "")
+        + (", with the run's own steps and env kwargs over it" if overrides else "")
         + f"): `python train.py --algo {args['algo']} --env {args['env']} --seed {args['seed']}"
-        f"{_overrides(args)} --eval-freq {args['eval_freq']} "
+        f"{overrides} --eval-freq {args['eval_freq']} "
         f"--eval-episodes {args['eval_episodes']}`",
         f"- env steps: {int(config['n_timesteps']):,}; training seed {args['seed']}",
         f"- wall time: {wall_time_s(run) / 60:.0f} min on a 2-core machine (from the run's "
