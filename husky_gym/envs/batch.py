@@ -136,6 +136,7 @@ class HuskyBatch:
         self._mu = self.sim.friction_coefficient()
         # The curriculum: each robot's level and what it sets (the env's values without one).
         self.curriculum_level = np.zeros(n, dtype=int)
+        self.curriculum_streak = np.zeros(n, dtype=int)  # episodes in a row without a failure
         self.push_scale = np.full(n, cfg.push_scale)
         self.beam_width = np.full(n, cfg.beam_width)
         self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
@@ -205,13 +206,17 @@ class HuskyBatch:
         return self.last_obs.copy(), info
 
     def _advance_curriculum(self, robots: np.ndarray) -> None:
-        """Each robot of the index array one level up after an episode without a failure, one
-        down after a failure (none before its first episode); then the level's parameters."""
+        """Each robot of the index array one level up after ``curriculum_advance_after``
+        episodes in a row without a failure, one down after a failure (nothing before its first
+        episode); then the level's parameters."""
         cfg, st = self.config, self.state
         played = st.steps[robots] > 0
-        step = np.where(played, np.where(st.failed[robots], -1, 1), 0)
-        level = np.clip(self.curriculum_level[robots] + step, 0, cfg.curriculum_levels - 1)
+        failed = played & st.failed[robots]
+        streak = np.where(failed, 0, self.curriculum_streak[robots] + played)
+        up = streak >= cfg.curriculum_advance_after
+        level = np.clip(self.curriculum_level[robots] + up - failed, 0, cfg.curriculum_levels - 1)
         self.curriculum_level[robots] = level
+        self.curriculum_streak[robots] = np.where(up, 0, streak)
         f = level / (cfg.curriculum_levels - 1)
         for name, pair in (("beam_width", cfg.curriculum_beam_width),
                            ("push_scale", cfg.curriculum_push_scale),

@@ -99,6 +99,10 @@ class EnvConfig:
     episode that ends without a failure moves it one level up, a failure one level down. The
     ``curriculum_*`` pairs give a parameter at the first and the last level (linear between);
     ``info["curriculum_level"]`` reports the level."""
+    curriculum_advance_after: int = 1
+    """Episodes in a row without a failure at a level that move a robot one level up, >= 1
+    (a failure moves it down at once). With k, a robot settles where it finishes about
+    0.5 ** (1 / k) of its episodes: 50 % with 1, 79 % with 3, 87 % with 5."""
     curriculum_beam_width: Range | None = None
     """Beam width at the first and the last curriculum level, m, each in (0, 2] (beam scene;
     ``beam_width_range`` then scales it); None: ``beam_width`` at every level."""
@@ -274,6 +278,11 @@ class EnvConfig:
                              f"{list(ranges)}")
         if given and not self.curriculum_levels:
             raise ValueError(f"{given} need curriculum_levels >= 2, got 0")
+        k = self.curriculum_advance_after
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"curriculum_advance_after must be an integer >= 1, got {k!r}")
+        if k != 1 and not self.curriculum_levels:
+            raise ValueError(f"curriculum_advance_after={k} needs curriculum_levels >= 2, got 0")
         if self.curriculum_beam_width is not None:
             if self.scene != "beam":
                 raise ValueError("curriculum_beam_width needs scene='beam', got "

@@ -58,6 +58,26 @@ def test_a_failure_moves_the_robot_down_one_level() -> None:
     assert batch.curriculum_level.tolist() == [0, 0]  # and not below the first
 
 
+def test_advance_after_k_episodes_in_a_row_without_a_failure() -> None:
+    env = _vec(curriculum_advance_after=2)
+    batch = env.unwrapped.batch
+    env.reset(seed=0)
+    levels = []
+    for _ in range(4):
+        for _ in range(20):  # one whole episode each, no failure
+            _, _, terminated, _, info = env.step(_zeros(env))
+            assert not terminated.any()
+        levels.append(info["curriculum_level"].tolist())
+    assert levels == [[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [2.0, 2.0]]
+    env.step(_zeros(env))  # a step of the next episode, which the reset below cuts short
+    batch.curriculum_level[:] = 1
+    batch.curriculum_streak[:] = 1  # one more clean episode would move them up
+    batch.state.failed[0] = True  # robot 0's episode ends in a failure, robot 1's does not
+    env.reset(options={"reset_mask": np.array([True, True])})
+    assert batch.curriculum_level.tolist() == [0, 2]
+    assert batch.curriculum_streak.tolist() == [0, 0]  # the streak starts again at each move
+
+
 def test_the_speed_ceiling_follows_the_level() -> None:
     env = gym.make_vec("HuskyNarrowPathSpeed-v0", num_envs=4, max_episode_steps=10,
                        vectorization_mode="vector_entry_point", base_thrust="pid",
@@ -92,6 +112,11 @@ def test_without_a_curriculum_nothing_moves() -> None:
     ({"curriculum_levels": 3, "curriculum_beam_width": (0.1, 0.0)}, "curriculum_beam_width"),
     ({"curriculum_levels": 3, "curriculum_beam_width": (0.1,)}, "curriculum_beam_width"),
     ({"curriculum_levels": 3, "curriculum_speed": (0.1, 0.3)}, "curriculum_speed"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
+      "curriculum_advance_after": 0}, "curriculum_advance_after"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
+      "curriculum_advance_after": 2.5}, "curriculum_advance_after"),
+    ({"curriculum_advance_after": 3}, "curriculum_advance_after"),
 ])
 def test_bad_curriculum_kwargs_fail_clearly(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
