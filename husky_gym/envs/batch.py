@@ -24,7 +24,7 @@ from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement, measure
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
-from husky_gym.locomotion.pipeline import LegPipeline
+from husky_gym.locomotion.pipeline import LegPipeline, capture_offset
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import (
     GRAVITY_MPS2,
@@ -36,6 +36,11 @@ from husky_gym.robot.params import (
 from husky_gym.sim.batch import HuskySimBatch
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends episodes
+# foot_placement="capture": the share of the capture-point offset each landing takes (a whole
+# one overshoots: the screen in docs/controllers.md#mpcstep) and how far inside the beam's edges
+# the landings' centres stay (a point foot's radius).
+CAPTURE_FRACTION = 0.5
+CAPTURE_EDGE_MARGIN_M = 0.015
 
 
 def base_thrust_controller(cfg: EnvConfig, robot: RobotParams, dt: float,
@@ -125,6 +130,8 @@ class HuskyBatch:
                                                          if cfg.yaw_wrench else ()), dtype=float)
         self._residual_scale = np.tile(np.asarray(cfg.residual_scale, dtype=float), 4)
         self.on_path = cfg.scene == "beam"
+        self.captures = cfg.foot_placement == "capture"
+        self._reach = np.zeros(n)  # with captures: how far from the centre line feet may land
         self._support_z = self.scene.support_height_m
         self._stand_z = self.scene.support_height_m + self.robot.stance_height_m
         self._max_trunk_z = self._stand_z + cfg.max_trunk_rise
@@ -164,6 +171,10 @@ class HuskyBatch:
         sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
         sim.set_thrust_gain(drawn["thrust_gain"], mask)
         sim.set_servo_gain_scale(drawn["servo_gain"], mask)
+        if self.captures:
+            robots = np.flatnonzero(mask)
+            self._reach[robots] = np.maximum(
+                0.5 * sim.beam_width()[robots] - CAPTURE_EDGE_MARGIN_M, 0.0)
 
     def reset(self, mask: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """Start new episodes for the robots in ``mask``; (N, ...) observation and info of every
@@ -263,7 +274,14 @@ class HuskyBatch:
         if cfg.uses_residual:
             residual = (applied[:, cfg.residual_slice] * self._residual_scale).reshape(-1, 4, 3)
         path = self.measured.path
-        targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate)
+        if self.captures:
+            s = self.measured.sim
+            capture = CAPTURE_FRACTION * capture_offset(s.com_velocity[:, 1],
+                                                        s.com_position[:, 2] - self._support_z)
+            targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate,
+                                         s.trunk_rpy[:, 0], self._reach, capture)
+        else:
+            targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate)
         self.sim.set_controls(targets, thrust, self._disturbances())
         self.sim.step(cfg.frame_skip)
 

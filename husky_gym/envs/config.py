@@ -23,6 +23,7 @@ _MAX_SPEED_COMMAND_MPS = 1.0  # far above the fastest trot that stays on the bea
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
 WRENCH_AXES = ("Fz Mx My", "Fz Mx My Mz")
 BASE_THRUST_MODES = ("none", "pid", "mpc", "stabilize")
+FOOT_PLACEMENTS = ("centre", "capture")
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 DEFAULT_GAIT = {"flat": "trot", "beam": "narrow_trot"}
 MAX_RENDER_SIZE = 8192  # pixels per side; the model's offscreen buffer is sized to the request
@@ -52,6 +53,13 @@ class EnvConfig:
     points, only the middle one raised, so the apex is 3/8 of the step height)."""
     beam_width: float = 0.1
     """Beam width, m, in (0, 2]."""
+    foot_placement: str = "centre"
+    """Where the centre-line gait lands its swing feet on the beam: ``centre`` (as published:
+    steered back towards the centre line and by the heading, with no regard for the edges) or
+    ``capture`` (the same plus half the capture-point offset of the CoM's lateral velocity,
+    then kept within the beam: each landing's centre a point foot's radius, 15 mm, inside the
+    edges, predicted from the trunk's offset, heading and roll); ``capture`` is the stepping of
+    the ``mpc+step`` baseline."""
     stance_width: float | None = None
     """Distance between the left and right feet standing, m, in [0.02, 0.3]; None: under the
     hips (0.09 m apart). The robot starts there (the narrow trot then moves the feet onto the
@@ -206,6 +214,11 @@ class EnvConfig:
         _one_of("action_mode", self.action_mode, ACTION_MODES)
         _one_of("wrench_axes", self.wrench_axes, WRENCH_AXES)
         _one_of("base_thrust", self.base_thrust, BASE_THRUST_MODES)
+        _one_of("foot_placement", self.foot_placement, FOOT_PLACEMENTS)
+        if self.foot_placement != "centre" and not GAITS[self.gait_name].on_centre_line:
+            raise ValueError(f"foot_placement={self.foot_placement!r} steers a gait on the "
+                             "centre line (scene='beam' with gait 'narrow_trot'); got scene="
+                             f"{self.scene!r}, gait {self.gait_name!r}")
         if self.render_mode is not None:
             _one_of("render_mode", self.render_mode, RENDER_MODES)
         _number("beam_width", self.beam_width, low=0.0, high=2.0, low_open=True)

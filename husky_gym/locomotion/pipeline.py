@@ -20,7 +20,7 @@ from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
 from husky_gym.locomotion.scheduler import GaitScheduler, GaitTiming
-from husky_gym.robot.params import RobotParams
+from husky_gym.robot.params import GRAVITY_MPS2, RobotParams
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -47,6 +47,13 @@ def cycles_for(table: GaitTable, seconds: float) -> int:
     return max(1, math.ceil(seconds / table.period_s - 1.0))
 
 
+def capture_offset(velocity_mps: FloatArray, height_m: FloatArray) -> FloatArray:
+    """(N,) capture-point offsets [m] of a CoM moving sideways at ``velocity_mps`` (N,) [m/s]
+    at ``height_m`` (N,) [m] above its support: v sqrt(h / g), where a foot must land for the
+    linear inverted pendulum to come to rest over it (a height below 5 cm counts as 5 cm)."""
+    return velocity_mps * np.sqrt(np.maximum(height_m, 0.05) / GRAVITY_MPS2)
+
+
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     """Quintic 0 -> 1 on [0, 1] with zero slope and curvature at both ends."""
     return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
@@ -71,13 +78,23 @@ class PathPlacement:
       fell after 2.9 s. The heading used is averaged over about one gait period, because the
       trot rocks the trunk in yaw every half cycle and placing feet against the rocking pumps it.
 
+    - Beam edges (``reach_m`` given): each landing stays within ``reach_m`` of the centre line,
+      in the world. Where a foot lands with the offset o is predicted from the trunk's lateral
+      offset y, its heading psi and its roll phi: y + x sin(psi) + d sin(phi) + o, x the
+      foot's forward distance from the trunk at touch-down and d = ``depth_m`` the leg's depth
+      below the hips (a rolled trunk swings its legs sideways); o is clipped so that stays
+      inside. Without it a push that yaws or rolls the trunk lands a foot off a narrow beam.
+    - Capture (``capture_m`` given): an offset added to every landing before the clip, the
+      capture point's distance from the trunk (``LegPipeline.step``'s caller computes it).
+
     State per robot (rows of N): ``heading`` (N,) filtered heading [rad] (``heading_set`` (N,)
     False until the first update after a reset), ``offset`` (N, 4) lateral foot offsets [m],
     ``lift_offset`` (N, 4) each foot's offset at its last lift-off [m], ``was_stance`` (N, 4).
     """
 
     def __init__(self, table: GaitTable, hip_offsets_m: np.ndarray, control_dt: float,
-                 gain: float = 0.2, heading_gain: float = 1.0, n: int = 1) -> None:
+                 gain: float = 0.2, heading_gain: float = 1.0, n: int = 1,
+                 depth_m: float = 0.0) -> None:
         for name, value in (("gain", gain), ("heading_gain", heading_gain)):  # dimensionless
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name} must be in [0, 1], got {value!r}")
@@ -89,6 +106,7 @@ class PathPlacement:
         self.hip_x = np.asarray(hip_offsets_m)[:, 0]
         self.landing_x = self.hip_x + table.step_length_m * table.duty / 2.0
         self._heading_x = self.heading_gain * self.landing_x  # (4,) [m]
+        self.depth_m = float(depth_m)
         self._lift_phase = np.asarray(self.table.phase, dtype=np.float64)
         self._swing_width = 1.0 - self.table.duty
         self.heading = np.zeros(self.n)
@@ -109,10 +127,14 @@ class PathPlacement:
         self._fresh = True
 
     def update(self, timing: GaitTiming, lateral_offset_m: FloatArray,
-               heading_rad: FloatArray) -> FloatArray:
+               heading_rad: FloatArray, roll_rad: FloatArray | None = None,
+               reach_m: FloatArray | None = None,
+               capture_m: FloatArray | None = None) -> FloatArray:
         """Lateral foot offsets (N, 4) [m] for this tick, from (N,) timing arrays, the trunk's
         lateral offsets from the centre line (N,) [m] and its headings along the path (N,)
-        [rad]. Inputs are trusted (the pipeline validates them)."""
+        [rad]; with ``reach_m`` (N,) [m] the landings stay that close to the centre line, which
+        needs the trunk's roll ``roll_rad`` (N,) [rad]; ``capture_m`` (N,) [m] is added to each
+        landing. Inputs are trusted (the pipeline validates them)."""
         if self._fresh:  # a robot's first heading after a reset starts its filter
             np.copyto(self.heading, heading_rad, where=~self.heading_set)
             self.heading_set[:] = True
@@ -129,6 +151,16 @@ class PathPlacement:
         # libm's tan per robot: numpy's vectorised tan can differ from it in the last bit.
         tan_heading = np.fromiter(map(math.tan, self.heading.tolist()), np.float64, self.n)
         target = (-self.gain * lateral_offset_m)[:, None] + self._heading_x * tan_heading[:, None]
+        if capture_m is not None:
+            target = target + capture_m[:, None]
+        if reach_m is not None:
+            # Where each foot lands with no offset, world y: libm's sin per robot, as above.
+            sin_heading = np.fromiter(map(math.sin, heading_rad.tolist()), np.float64, self.n)
+            sin_roll = np.fromiter(map(math.sin, roll_rad.tolist()), np.float64, self.n)
+            landing = ((lateral_offset_m + self.depth_m * sin_roll)[:, None]
+                       + self.landing_x * sin_heading[:, None])
+            reach = reach_m[:, None]
+            target = np.minimum(np.maximum(target, -reach - landing), reach - landing)
         lift = self.lift_offset
         swung = lift + (target - lift) * _smoothstep(progress)
         # Feet on the ground keep their offsets (all four once the schedule is done).
@@ -164,7 +196,7 @@ class LegPipeline:
         self.limiter = RateLimiter(control_dt, robot.servo.max_speed_rad_s,
                                    self.kinematics.joint_lower, self.kinematics.joint_upper)
         self.placement = (PathPlacement(table, np.array(robot.hip_positions_m()), control_dt,
-                                        n=self.n)
+                                        n=self.n, depth_m=robot.leg.stance_depth_m)
                           if table.on_centre_line else None)
         self._t = np.zeros(self.n)
         # The rest stance at t = 0, the same for every robot: what a reset restores.
@@ -200,7 +232,9 @@ class LegPipeline:
         return self.command.copy()
 
     def step(self, residual_m: ArrayLike | None = None, path_offset_m: ArrayLike = 0.0,
-             path_heading_rad: ArrayLike = 0.0, rate: ArrayLike = 1.0) -> FloatArray:
+             path_heading_rad: ArrayLike = 0.0, rate: ArrayLike = 1.0,
+             roll_rad: ArrayLike | None = None, reach_m: ArrayLike | None = None,
+             capture_m: ArrayLike | None = None) -> FloatArray:
         """Advance one control period; returns the joint targets (N, 12) [rad] for the servos.
 
         Args:
@@ -210,6 +244,11 @@ class LegPipeline:
             path_heading_rad: (N,) trunk headings relative to the path [rad] (likewise).
             rate: (N,) factors (>= 0) on each robot's gait clock over this period: 0.5 walks
                 the same steps at half the cadence and half the speed, 0 holds the targets.
+            roll_rad: (N,) trunk rolls [rad], read with ``reach_m`` (a number serves every
+                robot; None: 0).
+            reach_m: (N,) furthest the feet may land from the centre line [m], >= 0, or None
+                (no limit); see ``PathPlacement``.
+            capture_m: (N,) offset added to every landing [m] (``PathPlacement``), or None.
 
         Raises:
             ValueError: an input not finite, of the wrong shape, or a rate < 0 (the pipeline
@@ -228,15 +267,26 @@ class LegPipeline:
                                  f"FR FL BR BL, x y z in hip frames [m]), got {residual.shape}")
             if not np.isfinite(residual).all():
                 raise ValueError("residual_m must be finite (no NaN or inf)")
-        return self._step(residual, offset, heading, speed)
+        edges = None
+        if reach_m is not None:
+            reach = _per_robot(reach_m, self.n, "reach_m")
+            if not reach.min() >= 0.0:
+                raise ValueError(f"reach_m must be >= 0 for every robot, got {reach_m!r}")
+            edges = (_per_robot(0.0 if roll_rad is None else roll_rad, self.n, "roll_rad"),
+                     reach)
+        capture = None if capture_m is None else _per_robot(capture_m, self.n, "capture_m")
+        return self._step(residual, offset, heading, speed, edges, capture)
 
     def _step(self, residual: FloatArray | None, offset: FloatArray, heading: FloatArray,
-              rate: FloatArray) -> FloatArray:
+              rate: FloatArray, edges: tuple[FloatArray, FloatArray] | None = None,
+              capture: FloatArray | None = None) -> FloatArray:
         self._t += self.control_dt * rate
         # The inputs were checked at the edge: the inner functions of each part from here.
         targets, self.timing = self.scheduler._targets(self._t)
         if self.placement is not None:
-            targets[:, :, 1] += self.placement.update(self.timing, offset, heading)
+            roll, reach = (None, None) if edges is None else edges
+            targets[:, :, 1] += self.placement.update(self.timing, offset, heading, roll, reach,
+                                                      capture)
         if residual is not None:
             targets += residual
         self.foot_targets = targets
@@ -308,5 +358,5 @@ def _per_robot(value: ArrayLike, n: int, name: str) -> FloatArray:
     return arr
 
 
-__all__ = ["LegPipeline", "PathPlacement", "GaitTiming", "leg_kinematics", "neutral_stance",
-           "cycles_for"]
+__all__ = ["LegPipeline", "PathPlacement", "GaitTiming", "capture_offset", "leg_kinematics",
+           "neutral_stance", "cycles_for"]

@@ -12,17 +12,24 @@ import gymnasium as gym
 from husky_gym.policies.base import Policy
 from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy, StabilizePolicy
 from husky_gym.policies.erg import GovernedPolicy
-from husky_gym.policies.mpc import MPCPolicy
+from husky_gym.policies.mpc import MPCPolicy, SteppingMPCPolicy
 from husky_gym.policies.shipped import shipped_agents
 
 BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
     OpenLoopPolicy.name: OpenLoopPolicy,
     RollPIDPolicy.name: RollPIDPolicy,
     MPCPolicy.name: MPCPolicy,
+    # The thrust MPC with the gait stepping to the capture point inside the beam.
+    SteppingMPCPolicy.name: SteppingMPCPolicy,
     StabilizePolicy.name: StabilizePolicy,
     # The explicit reference governor on the gait's speed (envs with speed_action=True).
     "mpc+erg": lambda env: GovernedPolicy(env, MPCPolicy(env)),
     "pid+erg": lambda env: GovernedPolicy(env, RollPIDPolicy(env)),
+}
+
+# What a baseline needs of the env beyond the evaluation's kwargs (its own stepping gait).
+BASELINE_ENV_KWARGS: dict[str, dict[str, Any]] = {
+    SteppingMPCPolicy.name: SteppingMPCPolicy.ENV_KWARGS,
 }
 
 
@@ -69,5 +76,6 @@ def make(name: str | os.PathLike, env: gym.Env) -> Policy:
     return AgentPolicy.load(name, env)
 
 
-__all__ = ["BASELINES", "GovernedPolicy", "MPCPolicy", "OpenLoopPolicy", "Policy", "RollPIDPolicy",
-           "StabilizePolicy", "allowed_names", "check_name", "make"]
+__all__ = ["BASELINES", "BASELINE_ENV_KWARGS", "GovernedPolicy", "MPCPolicy", "OpenLoopPolicy",
+           "Policy", "RollPIDPolicy", "StabilizePolicy", "SteppingMPCPolicy", "allowed_names",
+           "check_name", "make"]

@@ -73,4 +73,26 @@ class MPCPolicy(ThrustPolicy):
         return int(self.controller.episode_fallbacks.sum())
 
 
-__all__ = ["DISCRETIZATIONS", "INPUT_SPACES", "MPCPolicy", "default_params"]
+class SteppingMPCPolicy(MPCPolicy):
+    """``mpc+step``: the thrust MPC on an env whose gait steps, ``foot_placement="capture"``.
+
+    The MPC picks the wrench as ``mpc`` does; the legs land each swing foot at half the
+    capture point of the CoM's lateral velocity, kept inside the beam (``PathPlacement``). The
+    stepping is the env's, so the policy's foot residuals stay 0 and the evaluation makes the
+    env with ``ENV_KWARGS`` (``husky_gym.policies.BASELINE_ENV_KWARGS``).
+    """
+
+    name = "mpc+step"
+    ENV_KWARGS = {"foot_placement": "capture"}
+
+    def __init__(self, env: gym.Env, params: MPCParams | None = None, **options) -> None:
+        placement = env.unwrapped.config.foot_placement if hasattr(env.unwrapped, "config") \
+            else None
+        if placement is not None and placement != "capture":
+            raise ValueError("the mpc+step policy steps through the env's gait: make the env "
+                             f"with foot_placement='capture' (got {placement!r})")
+        super().__init__(env, params, **options)
+
+
+__all__ = ["DISCRETIZATIONS", "INPUT_SPACES", "MPCPolicy", "SteppingMPCPolicy",
+           "default_params"]

@@ -235,11 +235,14 @@ def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
     """A trained agent meets the env as it was trained (its action mode, base thrust...), then
     the evaluation's own kwargs on top (pushes, friction...). A training curriculum stays out:
     it would move each robot's beam width, pushes and commands away from what the evaluation
-    sets."""
+    sets. A baseline brings what it needs of the env (``mpc+step`` its stepping gait)."""
     from husky_gym import policies
 
     name = policies.check_name(name)
-    kwargs = {} if name in policies.BASELINES else without_curriculum(_training_kwargs(name))
+    if name in policies.BASELINES:
+        kwargs = dict(policies.BASELINE_ENV_KWARGS.get(name, {}))
+    else:
+        kwargs = without_curriculum(_training_kwargs(name))
     return {**kwargs, **spec.kwargs}
 
 
