@@ -130,6 +130,8 @@ def test_vector_envs_run(vector: str) -> None:
         ({"frame_skip": 0}, "frame_skip"),
         ({"friction_range": (0.8, 0.5)}, "friction_range"),
         ({"not_a_kwarg": 1}, "not_a_kwarg"),
+        ({"foot_placement": "edge"}, "foot_placement must be one of"),
+        ({"foot_placement": "capture", "gait": "trot"}, "foot_placement='capture' steers"),
     ],
 )
 def test_bad_kwargs_raise_value_error_naming_the_parameter(kwargs: dict, parameter: str) -> None:

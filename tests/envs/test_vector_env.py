@@ -32,7 +32,9 @@ NOMINAL = {k: v for k, v in REALISM.items() if not k.endswith("_range")}
 
 
 @pytest.mark.parametrize(("base_thrust", "realism"), [("none", REALISM), ("pid", REALISM),
-                                                      ("mpc", REALISM), ("none", NOMINAL)])
+                                                      ("mpc", REALISM), ("none", NOMINAL),
+                                                      ("none", {**REALISM,
+                                                                "foot_placement": "capture"})])
 def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str,
                                                         realism: dict) -> None:
     n, seed, steps = 3, 11, 1000
@@ -41,6 +43,7 @@ def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str,
     singles = [gym.make("HuskyNarrowPath-v1", **kwargs) for _ in range(n)]
     obs, info = vec.reset(seed=seed)
     assert vec.unwrapped.batch.sim.shares_model == (realism is NOMINAL)
+    assert vec.unwrapped.batch.captures == ("foot_placement" in realism)
     for k, env in enumerate(singles):
         o, i = env.reset(seed=seed + k)
         assert np.array_equal(obs[k], o)

@@ -9,6 +9,7 @@ from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import (
     LegPipeline,
     PathPlacement,
+    capture_offset,
     cycles_for,
     leg_kinematics,
     neutral_stance,
@@ -92,6 +93,70 @@ def test_path_placement_lands_swing_feet_on_the_line_and_holds_stance_feet() -> 
     # After a few steps every foot has landed with the fraction `gain` of the correction.
     np.testing.assert_allclose(placement.offset, -placement.gain * trunk_offset[:, None] *
                                np.ones(4), atol=1e-12)
+
+
+def _landings(pipeline: LegPipeline, seconds: float, **inputs) -> list[np.ndarray]:
+    """Each touch-down's (robot, leg, lateral offset) over ``seconds`` of constant inputs."""
+    landed = []
+    for _ in range(int(seconds / DT)):
+        swinging = ~pipeline.stance.copy()
+        pipeline.step(**inputs)
+        for robot, leg in zip(*np.nonzero(swinging & pipeline.stance)):
+            landed.append((robot, leg, pipeline.placement.offset[robot, leg]))
+    return landed
+
+
+def test_landings_stay_inside_the_reach_predicted_from_offset_heading_and_roll() -> None:
+    """A trunk 4 cm off the line, yawed and rolled: the capture offset would carry the feet off
+    the beam; every landing's predicted world position y + x sin(psi) + d sin(phi) + o stays
+    inside the reach (to the swing's last tick, 0.1 mm), and the feet land as far out as the
+    reach lets them."""
+    table = gait("narrow_trot")
+    pipeline = LegPipeline(table, ROBOT, DT, 4.0, n=3)
+    pipeline.reset()
+    placement = pipeline.placement
+    y = np.array([0.04, -0.03, 0.0])
+    heading = np.array([0.2, -0.1, 0.0])
+    roll = np.array([0.05, -0.08, 0.0])
+    reach = np.array([0.035, 0.035, 0.01])
+    capture = np.array([0.05, -0.05, 0.0])
+    landed = _landings(pipeline, 2.0, path_offset_m=y, path_heading_rad=heading,
+                       roll_rad=roll, reach_m=reach, capture_m=capture)
+    assert len(landed) >= 12
+    depth = ROBOT.leg.stance_depth_m
+    for robot, leg, offset in landed:
+        world = (y[robot] + placement.landing_x[leg] * np.sin(heading[robot])
+                 + depth * np.sin(roll[robot]) + offset)
+        assert abs(world) <= reach[robot] + 1e-4  # the last swing tick ends just short of 1
+    # Robots 0 and 1 are pushed outward by their capture offset: they land at the edge.
+    outer = [(r, lg, o) for r, lg, o in landed if r < 2]
+    for robot, leg, offset in outer:
+        world = (y[robot] + placement.landing_x[leg] * np.sin(heading[robot])
+                 + depth * np.sin(roll[robot]) + offset)
+        assert abs(abs(world) - reach[robot]) < 1e-4
+
+
+def test_capture_moves_landings_and_an_open_reach_changes_nothing() -> None:
+    table = gait("narrow_trot")
+    plain, wide, shifted = (LegPipeline(table, ROBOT, DT, 4.0, n=2) for _ in range(3))
+    y = np.array([0.02, -0.01])
+    for p in (plain, wide, shifted):
+        p.reset()
+    for _ in range(150):
+        plain.step(path_offset_m=y)
+        wide.step(path_offset_m=y, roll_rad=0.1, reach_m=10.0)
+        shifted.step(path_offset_m=y, capture_m=np.array([0.01, -0.02]))
+    assert _bits(wide.command, plain.command)  # a reach nothing meets is no limit
+    np.testing.assert_allclose(shifted.placement.offset - plain.placement.offset,
+                               np.array([[0.01] * 4, [-0.02] * 4]), atol=1e-12)
+
+
+def test_capture_offset_is_the_linear_inverted_pendulum_capture_point() -> None:
+    v = np.array([0.4, -0.2, 0.0, 0.3])
+    h = np.array([0.5, 0.5, 0.5, 0.01])
+    expected = v * np.sqrt(np.array([0.5, 0.5, 0.5, 0.05]) / 9.81)
+    np.testing.assert_allclose(capture_offset(v, h), expected, rtol=1e-15)
+    assert capture_offset(v, h)[0] == pytest.approx(0.0903, abs=1e-4)  # 0.4 m/s, 0.5 m
 
 
 def test_walking_gaits_have_no_placement_and_placement_gain_is_used() -> None:
@@ -218,6 +283,9 @@ def test_rate_scales_each_robot_clock_and_zero_holds() -> None:
         ({"rate": np.array([1.0, -0.1])}, "rate must be >= 0"),
         ({"rate": float("nan")}, "rate must be finite"),
         ({"rate": "fast"}, "rate"),
+        ({"reach_m": np.array([0.03, -0.01])}, "reach_m must be >= 0"),
+        ({"reach_m": 0.03, "roll_rad": np.array([0.0, np.nan])}, "roll_rad"),
+        ({"capture_m": np.zeros(3)}, "capture_m"),
     ],
 )
 def test_step_validates_once_and_leaves_the_pipeline_unchanged(kwargs, match: str) -> None:

@@ -195,6 +195,9 @@ def test_agents_are_evaluated_with_their_training_env_kwargs(tmp_path, tiny_hype
     assert env_kwargs_for(str(run), spec) == {"base_thrust": "pid",
                                               "push_magnitude": (3.0, 4.0)}
     assert env_kwargs_for("pid", spec) == {"push_magnitude": (3.0, 4.0)}
+    # A baseline brings what it needs of the env: mpc+step its stepping gait.
+    beam = EnvSpec("HuskyNarrowPathPush-v2", {"push_scale": 1.5})
+    assert env_kwargs_for("mpc+step", beam) == {"foot_placement": "capture", "push_scale": 1.5}
     episodes = evaluate([str(run)], [spec], seeds=[0], progress=False)
     assert episodes[0].steps > 0
 
