@@ -37,7 +37,7 @@ from husky_gym.sim.batch import HuskySimBatch
 
 _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends episodes
 # foot_placement="capture": the share of the capture-point offset each landing takes (a whole
-# one overshoots: the screen in docs/controllers.md#mpcstep) and how far inside the beam's edges
+# one overshoots: the screen in docs/controllers.md#stepping-mpcstep) and how far inside the edges
 # the landings' centres stay (a point foot's radius).
 CAPTURE_FRACTION = 0.5
 CAPTURE_EDGE_MARGIN_M = 0.015
