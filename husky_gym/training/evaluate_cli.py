@@ -106,7 +106,10 @@ def main(argv: list[str] | None = None) -> None:
             if spec.env_id not in gym.registry:
                 raise ValueError(f"unknown env id {spec.env_id!r}")
             for name in args.policies:
-                env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
+                try:
+                    env = gym.make(spec.env_id, **env_kwargs_for(name, spec))
+                except ValueError as err:
+                    raise ValueError(f"policy {name} on {spec.env_id}: {err}") from err
                 with warnings.catch_warnings():  # evaluate() shows them, once
                     warnings.simplefilter("ignore", EnvMismatchWarning)
                     policies.make(name, env)

@@ -179,6 +179,8 @@ def test_evaluate_command_writes_table_csv_json_and_plots(tmp_path: Path) -> Non
     (["--envs", "NoSuchEnv-v0"], "unknown env id"),
     (["--env-kwargs", "frame_skip"], "name=value"),
     (["--env-kwargs", "action_mode=foo"], "action_mode"),
+    (["--policies", "mpc+step", "--envs", "HuskyWalk-v1"],
+     "policy mpc+step on HuskyWalk-v1: foot_placement='capture' steers a gait on the centre"),
 ])
 def test_evaluate_bad_input(argv: list[str], message: str, tmp_path: Path) -> None:
     result = subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *argv, "--out",
