@@ -84,6 +84,9 @@ def _overrides(args: dict) -> str:
     kwargs = args.get("env_kwargs") or {}
     if kwargs:
         def literal(v: object) -> str:
+            if isinstance(v, str):  # a bare word reads back as itself (action_mode=wrench)
+                bare = v.isidentifier() and v not in ("True", "False", "None")
+                return v if bare else repr(v)
             return repr(tuple(v) if isinstance(v, list) else v).replace(" ", "")
 
         text += " --env-kwargs " + " ".join(shlex.quote(f"{k}={literal(v)}")

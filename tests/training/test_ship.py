@@ -17,6 +17,10 @@ def test_the_reproduce_command_gives_train_py_the_run_s_env_kwargs_back() -> Non
     assert parse_env_kwargs(words[3:]) == {"friction_range": (0.55, 1.4),
                                            "residual_scale": (0.01, 0.02, 0.01),
                                            "push_scale": 1.25, "action_mode": "wrench"}
+    assert "action_mode=wrench" in words  # a bare word stays bare, unquoted
+    # A string that is not a bare word keeps its quotes and still reads back as itself.
+    spaced = shlex.split(_overrides({"env_kwargs": {"wrench_axes": "Fz Mx My", "gait": "None"}}))
+    assert parse_env_kwargs(spaced[1:]) == {"wrench_axes": "Fz Mx My", "gait": "None"}
 
 
 def test_a_run_on_the_file_s_own_recipe_adds_nothing() -> None:
