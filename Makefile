@@ -21,9 +21,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job: the thesis' gait with the roll PID on both scenes, then PPO trained from scratch
-# on the pushed narrow path (the shipped agent's recipe, 16 robots in one process on the native
-# vector env: about 6 minutes on 2 cores) and evaluated beside the shipped agent and the
-# baselines on identical seeded episodes. The agent's success on seeded episodes swings between
+# on the pushed narrow path (the ppo-narrowpath-push-v2 recipe on the stepping gait of mpc+step,
+# foot_placement=capture, 16 robots in one process on the native vector env: about 6 minutes on
+# 2 cores) and evaluated beside the strongest shipped agent and the baselines on identical
+# seeded episodes. The agent's success on seeded episodes swings between
 # checkpoints 50k steps apart (87-100 %, docs/results#make-demo): the best model is picked from
 # evaluations every 50k steps of 16 randomised episodes (one batch of the 16 robots).
 DEMO_STEPS ?= 600000
@@ -36,7 +37,7 @@ demo: $(STAMP)
 	$(PY) -m husky_gym.training.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
 	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
-	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --eval-freq 50000 --eval-episodes 16 --run-dir results/demo_runs --no-progress-bar --verbose 0
+	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --env-kwargs foot_placement=capture --eval-freq 50000 --eval-episodes 16 --run-dir results/demo_runs --no-progress-bar --verbose 0
 	$(PY) evaluate.py --policies open-loop pid mpc mpc+step ppo-narrowpath-push-v4 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 	@echo ""
 	@echo "make demo finished in $$(( ($$(date +%s) - $$(cat results/.demo_start)) / 60 )) min $$(( ($$(date +%s) - $$(cat results/.demo_start)) % 60 )) s. Results:"
