@@ -267,24 +267,24 @@ class LegPipeline:
                                  f"FR FL BR BL, x y z in hip frames [m]), got {residual.shape}")
             if not np.isfinite(residual).all():
                 raise ValueError("residual_m must be finite (no NaN or inf)")
-        edges = None
+        roll = reach = capture = None
         if reach_m is not None:
             reach = _per_robot(reach_m, self.n, "reach_m")
             if not reach.min() >= 0.0:
                 raise ValueError(f"reach_m must be >= 0 for every robot, got {reach_m!r}")
-            edges = (_per_robot(0.0 if roll_rad is None else roll_rad, self.n, "roll_rad"),
-                     reach)
-        capture = None if capture_m is None else _per_robot(capture_m, self.n, "capture_m")
-        return self._step(residual, offset, heading, speed, edges, capture)
+            roll = _per_robot(0.0 if roll_rad is None else roll_rad, self.n, "roll_rad")
+        if capture_m is not None:
+            capture = _per_robot(capture_m, self.n, "capture_m")
+        return self._step(residual, offset, heading, speed, roll, reach, capture)
 
     def _step(self, residual: FloatArray | None, offset: FloatArray, heading: FloatArray,
-              rate: FloatArray, edges: tuple[FloatArray, FloatArray] | None = None,
+              rate: FloatArray, roll: FloatArray | None = None,
+              reach: FloatArray | None = None,
               capture: FloatArray | None = None) -> FloatArray:
         self._t += self.control_dt * rate
         # The inputs were checked at the edge: the inner functions of each part from here.
         targets, self.timing = self.scheduler._targets(self._t)
         if self.placement is not None:
-            roll, reach = (None, None) if edges is None else edges
             targets[:, :, 1] += self.placement.update(self.timing, offset, heading, roll, reach,
                                                       capture)
         if residual is not None:

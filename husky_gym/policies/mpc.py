@@ -86,9 +86,8 @@ class SteppingMPCPolicy(MPCPolicy):
     ENV_KWARGS = {"foot_placement": "capture"}
 
     def __init__(self, env: gym.Env, params: MPCParams | None = None, **options) -> None:
-        placement = env.unwrapped.config.foot_placement if hasattr(env.unwrapped, "config") \
-            else None
-        if placement is not None and placement != "capture":
+        placement = husky_thrust_env(env, self.name).config.foot_placement
+        if placement != "capture":
             raise ValueError("the mpc+step policy steps through the env's gait: make the env "
                              f"with foot_placement='capture' (got {placement!r})")
         super().__init__(env, params, **options)
