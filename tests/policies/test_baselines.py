@@ -60,11 +60,10 @@ def test_policy_equals_the_env_s_own_base_thrust(name: str, env_id: str, steps: 
 def test_policies_act_inside_the_action_space() -> None:
     plain = gym.make("HuskyNarrowPathPush-v1")
     with_speed = gym.make("HuskyNarrowPathPush-v1", speed_action=True)
-    stepping = gym.make("HuskyNarrowPathPush-v1", foot_placement="capture")
     for name in policies.BASELINES:
         env = with_speed if name.endswith("+erg") else plain
-        if policies.BASELINE_ENV_KWARGS.get(name) == {"foot_placement": "capture"}:
-            env = stepping
+        if name in policies.BASELINE_ENV_KWARGS:  # a baseline that needs its own env
+            env = gym.make("HuskyNarrowPathPush-v1", **policies.BASELINE_ENV_KWARGS[name])
         policy = policies.make(name, env)
         obs, info = env.reset(seed=0)
         for _ in range(20):
