@@ -1,11 +1,12 @@
 """Ship a trained run inside the package: ``python -m husky_gym.training.ship RUN --name NAME``.
 
 Copies the run's chosen model (its best model by evaluation return if present, else the final
-one) with its VecNormalize statistics, ``config.yml``, ``args.yml``, ``command.txt`` and
-``evaluations.npz`` into ``husky_gym/agents/NAME/``, draws ``learning_curve.png`` (evaluation
-return and success rate against env steps, for the run and any ``--seed-runs`` of the same
-recipe) and writes the model card ``README.md`` from what the run recorded. Sections measured
-afterwards (the evaluation tables) are appended with ``--append FILE.md``.
+one, or the checkpoint given by ``--model``) with its VecNormalize statistics, ``config.yml``,
+``args.yml``, ``command.txt`` and ``evaluations.npz`` into ``husky_gym/agents/NAME/``, draws
+``learning_curve.png`` (evaluation return and success rate against env steps, for the run and
+any ``--seed-runs`` of the same recipe) and writes the model card ``README.md`` from what the
+run recorded. Sections measured afterwards (the evaluation tables) are appended with
+``--append FILE.md``.
 """
 
 from __future__ import annotations
@@ -21,13 +22,25 @@ import numpy as np
 import yaml
 
 from husky_gym.policies.shipped import AGENTS_DIR
+from husky_gym.training.run_state import CHECKPOINT_RE, stats_path_for
 
 _NAME = re.compile(r"[a-z0-9][a-z0-9+-]*")
 _COPIED = ("config.yml", "args.yml", "command.txt", "evaluations.npz")
 
 
-def chosen_model(run: Path) -> tuple[Path, Path | None, str]:
-    """(model zip, its statistics or None, which) of a run folder."""
+def chosen_model(run: Path, checkpoint: Path | None = None) -> tuple[Path, Path | None, str]:
+    """(model zip, its statistics or None, which) of a run folder: ``checkpoint``, a zip in the
+    run's checkpoints/ folder, or else its best model, or else its final one."""
+    if checkpoint is not None:
+        m = CHECKPOINT_RE.search(checkpoint.name)
+        if m is None or checkpoint.resolve().parent != (run / "checkpoints").resolve():
+            raise ValueError(f"--model must be a checkpoint of the run, "
+                             f"{run / 'checkpoints'}/rl_model_<steps>_steps.zip, got {checkpoint}")
+        if not checkpoint.is_file():
+            raise ValueError(f"--model {checkpoint}: no such file")
+        stats = stats_path_for(checkpoint)
+        return (checkpoint, stats if stats.is_file() else None,
+                f"checkpoint at {int(m.group(1)):,} steps")
     for model, stats, which in (("best_model.zip", "best_vecnormalize.pkl", "best"),
                                 ("model.zip", "vecnormalize.pkl", "final")):
         if (run / model).is_file():
@@ -78,9 +91,12 @@ def plot_learning_curves(runs: list[Path], max_steps: int, out: Path, title: str
     return out
 
 
-def _overrides(args: dict) -> str:
-    """The run's command-line steps and env kwargs, as train.py arguments ("" if none)."""
-    text = f" --timesteps {args['timesteps']}" if args.get("timesteps") else ""
+def _overrides(args: dict, total_steps: int | None = None) -> str:
+    """The run's command-line steps (``total_steps`` where a resume extended the run) and env
+    kwargs, as train.py arguments ("" if none)."""
+    steps = total_steps if total_steps and total_steps != args.get("timesteps") \
+        else args.get("timesteps")
+    text = f" --timesteps {steps}" if steps else ""
     kwargs = args.get("env_kwargs") or {}
     if kwargs:
         def literal(v: object) -> str:
@@ -97,11 +113,18 @@ def _overrides(args: dict) -> str:
 def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_steps: int) -> str:
     args = yaml.safe_load((run / "args.yml").read_text())
     config = yaml.safe_load((run / "config.yml").read_text())
-    command = (run / "command.txt").read_text().strip()
+    commands = [c for c in (run / "command.txt").read_text().splitlines() if c.strip()]
     curve = learning_curve(run, max_steps)
     best = int(np.argmax(curve["return"]))
     n_eval = np.load(run / "evaluations.npz")["ep_lengths"].shape[1]
-    overrides = _overrides(args)
+    overrides = _overrides(args, int(config["n_timesteps"]))
+    if which == "best":
+        shipped = (f"the run's best model (highest mean evaluation return, "
+                   f"{curve['return'][best]:.0f} at {int(curve['steps'][best]):,} steps, "
+                   f"evaluation success {100 * curve['success'][best]:.0f} % of {n_eval} "
+                   "episodes)")
+    else:
+        shipped = f"the run's {which} model" if which == "final" else f"the run's {which}"
     lines = [
         f"# {name}",
         "",
@@ -111,7 +134,8 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
         "",
         "## Training",
         "",
-        f"- command run: `{command}`",
+        ("- command run: " if len(commands) == 1 else "- commands run, in turn: ")
+        + ", then ".join(f"`{c}`" for c in commands),
         f"- to reproduce (the repo's `hyperparams/{args['algo']}.yml` entry for the id"
         + (", with the run's own steps and env kwargs over it" if overrides else "")
         + f"): `python train.py --algo {args['algo']} --env {args['env']} --seed {args['seed']}"
@@ -120,9 +144,7 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
         f"- env steps: {int(config['n_timesteps']):,}; training seed {args['seed']}",
         f"- wall time: {wall_time_s(run) / 60:.0f} min on a 2-core machine (from the run's "
         "file times)",
-        f"- shipped model: the run's {which} model (highest mean evaluation return, "
-        f"{curve['return'][best]:.0f} at {int(curve['steps'][best]):,} steps, evaluation "
-        f"success {100 * curve['success'][best]:.0f} % of {n_eval} episodes)",
+        f"- shipped model: {shipped}",
         "",
         "Env kwargs it was trained with:",
         "",
@@ -148,10 +170,10 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
 
 
 def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
-         agents_dir: Path = AGENTS_DIR) -> Path:
+         agents_dir: Path = AGENTS_DIR, checkpoint: Path | None = None) -> Path:
     if not _NAME.fullmatch(name):
         raise ValueError(f"name must be lower-case letters, digits, '-' or '+', got {name!r}")
-    model, stats, which = chosen_model(run)
+    model, stats, which = chosen_model(run, checkpoint)
     for f in _COPIED:
         if not (run / f).is_file():
             raise ValueError(f"{run} has no {f}: is it a run folder of train.py?")
@@ -188,9 +210,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--append", nargs="*", type=Path, default=[],
                    help="Markdown files appended to the card (evaluation tables)")
     p.add_argument("--agents-dir", type=Path, default=AGENTS_DIR)
+    p.add_argument("--model", type=Path, default=None,
+                   help="a checkpoint of the run (RUN/checkpoints/rl_model_<steps>_steps.zip) to "
+                        "ship instead of its best model")
     a = p.parse_args(argv)
     try:
-        dest = ship(a.run, a.name, a.seed_runs, a.append, a.agents_dir)
+        dest = ship(a.run, a.name, a.seed_runs, a.append, a.agents_dir, a.model)
     except (ValueError, FileNotFoundError) as err:
         sys.exit(f"ship: error: {err}")
     print(f"shipped {a.run} as {a.name}: {dest}")
