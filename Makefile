@@ -38,7 +38,7 @@ demo: $(STAMP)
 	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
 	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --env-kwargs foot_placement=capture --eval-freq 50000 --eval-episodes 16 --run-dir results/demo_runs --no-progress-bar --verbose 0
-	$(PY) evaluate.py --policies open-loop pid mpc mpc+step ppo-narrowpath-push-v4 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
+	$(PY) evaluate.py --policies open-loop pid mpc mpc+step ppo-narrowpath-push-v5 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval
 	@echo ""
 	@echo "make demo finished in $$(( ($$(date +%s) - $$(cat results/.demo_start)) / 60 )) min $$(( ($$(date +%s) - $$(cat results/.demo_start)) % 60 )) s. Results:"
 	@echo "  results/walk_flat/, results/walk_beam/   the walks with the roll PID: figures, snapshot (summaries: results/walk_*.json)"
