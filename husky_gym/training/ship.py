@@ -177,6 +177,10 @@ def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
     for f in _COPIED:
         if not (run / f).is_file():
             raise ValueError(f"{run} has no {f}: is it a run folder of train.py?")
+    if stats is None and yaml.safe_load((run / "config.yml").read_text()).get("normalize"):
+        raise ValueError(f"{model} has no VecNormalize statistics beside it "
+                         f"({stats_path_for(model).name}) and the run normalises: the agent "
+                         "would see unnormalised observations")
     import gymnasium as gym
 
     import husky_gym  # noqa: F401

@@ -76,3 +76,19 @@ def test_a_model_outside_the_run_s_checkpoints_is_refused(tmp_path: Path) -> Non
         chosen_model(run, run / "best_model.zip")
     with pytest.raises(ValueError, match="no such file"):
         chosen_model(run, run / "checkpoints" / "rl_model_7_steps.zip")
+
+
+def test_a_model_without_the_statistics_its_run_normalises_with_is_refused(tmp_path: Path) -> None:
+    import pytest
+    import yaml
+
+    from husky_gym.training.ship import ship
+
+    run = _run_folder(tmp_path, ["train.py"], 2_000_000)
+    (run / "config.yml").write_text(yaml.safe_dump({"n_timesteps": 2_000_000,
+                                                    "normalize": {"norm_obs": True}}))
+    (run / "checkpoints" / "rl_model_vecnormalize_2500608_steps.pkl").unlink()
+    with pytest.raises(ValueError, match="no VecNormalize statistics"):
+        ship(run, "x", [], [], agents_dir=tmp_path / "agents",
+             checkpoint=run / "checkpoints" / "rl_model_2500608_steps.zip")
+    assert not (tmp_path / "agents").exists()  # nothing written
