@@ -42,7 +42,7 @@ def chosen_model(run: Path, checkpoint: Path | None = None) -> tuple[Path, Path 
         return (checkpoint, stats if stats.is_file() else None,
                 f"checkpoint at {int(m.group(1)):,} steps")
     for model, stats, which in (("best_model.zip", "best_vecnormalize.pkl", "best"),
-                                ("model.zip", "vecnormalize.pkl", "final")):
+                                ("model.zip", "vecnormalize.pkl", "final model")):
         if (run / model).is_file():
             s = run / stats
             return run / model, (s if s.is_file() else None), which
@@ -92,10 +92,9 @@ def plot_learning_curves(runs: list[Path], max_steps: int, out: Path, title: str
 
 
 def _overrides(args: dict, total_steps: int | None = None) -> str:
-    """The run's command-line steps (``total_steps`` where a resume extended the run) and env
-    kwargs, as train.py arguments ("" if none)."""
-    steps = total_steps if total_steps and total_steps != args.get("timesteps") \
-        else args.get("timesteps")
+    """The run's steps (``total_steps``, config.yml's total, which a resume may have extended;
+    else its command line's) and env kwargs, as train.py arguments ("" if none)."""
+    steps = total_steps or args.get("timesteps")
     text = f" --timesteps {steps}" if steps else ""
     kwargs = args.get("env_kwargs") or {}
     if kwargs:
@@ -124,7 +123,7 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
                    f"evaluation success {100 * curve['success'][best]:.0f} % of {n_eval} "
                    "episodes)")
     else:
-        shipped = f"the run's {which} model" if which == "final" else f"the run's {which}"
+        shipped = f"the run's {which}"
     lines = [
         f"# {name}",
         "",

@@ -64,6 +64,10 @@ def test_a_checkpoint_ships_with_its_own_statistics_and_says_so(tmp_path: Path) 
     # Both commands of a resumed run, and the reproduce line carries the extended total.
     assert "commands run, in turn: `train.py --timesteps 2000000`, then `train.py --resume" in card
     assert "--timesteps 4000000 --env-kwargs foot_placement=capture" in card
+    # Without a best model the final one ships, and the card does not call it the best.
+    (run / "best_model.zip").rename(run / "model.zip")
+    card = model_card("x", run, chosen_model(run)[2], [], max_steps=2000)
+    assert "- shipped model: the run's final model\n" in card
 
 
 def test_a_model_outside_the_run_s_checkpoints_is_refused(tmp_path: Path) -> None:
