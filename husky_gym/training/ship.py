@@ -38,14 +38,13 @@ def chosen_model(run: Path, checkpoint: Path | None = None) -> tuple[Path, Path 
                              f"{run / 'checkpoints'}/rl_model_<steps>_steps.zip, got {checkpoint}")
         if not checkpoint.is_file():
             raise ValueError(f"--model {checkpoint}: no such file")
-        stats = stats_path_for(checkpoint)
-        return (checkpoint, stats if stats.is_file() else None,
-                f"checkpoint at {int(m.group(1)):,} steps")
-    for model, stats, which in (("best_model.zip", "best_vecnormalize.pkl", "best"),
-                                ("model.zip", "vecnormalize.pkl", "final model")):
-        if (run / model).is_file():
-            s = run / stats
-            return run / model, (s if s.is_file() else None), which
+        candidates = [(checkpoint, f"checkpoint at {int(m.group(1)):,} steps")]
+    else:
+        candidates = [(run / "best_model.zip", "best"), (run / "model.zip", "final model")]
+    for model, which in candidates:
+        if model.is_file():
+            stats = stats_path_for(model)  # the name train.py saved it under
+            return model, (stats if stats.is_file() else None), which
     raise ValueError(f"{run} holds neither best_model.zip nor model.zip")
 
 
