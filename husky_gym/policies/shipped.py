@@ -16,11 +16,12 @@ AGENTS_DIR = Path(__file__).resolve().parent.parent / "agents"
 
 
 def shipped_agents() -> dict[str, Path]:
-    """Name -> folder of every shipped agent (folders holding a model.zip)."""
+    """Name -> folder of every shipped agent (folders holding a model.zip; not the hidden ones
+    ``ship`` builds an agent in)."""
     if not AGENTS_DIR.is_dir():
         return {}
     return {p.name: p for p in sorted(AGENTS_DIR.iterdir())
-            if p.is_dir() and (p / "model.zip").is_file()}
+            if p.is_dir() and not p.name.startswith(".") and (p / "model.zip").is_file()}
 
 
 def resolve(name: str | Path) -> Path:

@@ -186,20 +186,30 @@ def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
     env_id = yaml.safe_load((run / "args.yml").read_text())["env"]
     max_steps = int(gym.spec(env_id).max_episode_steps)
     dest = agents_dir / name
+    # Built beside it and swapped in whole: an error or Ctrl-C on the way leaves the agent
+    # shipped before (if any) as it was.
+    part = agents_dir / f".{name}.partial"
+    if part.exists():
+        shutil.rmtree(part)
+    part.mkdir(parents=True)
+    try:
+        shutil.copy2(model, part / "model.zip")
+        if stats is not None:
+            shutil.copy2(stats, part / "vecnormalize.pkl")
+        for f in _COPIED:
+            shutil.copy2(run / f, part / f)
+        plot_learning_curves([run, *seed_runs], max_steps, part / "learning_curve.png",
+                             f"{name} on {env_id}")
+        card = model_card(name, run, which, seed_runs, max_steps)
+        for extra in append:
+            card += "\n" + extra.read_text().strip() + "\n"
+        (part / "README.md").write_text(card)
+    except BaseException:
+        shutil.rmtree(part, ignore_errors=True)
+        raise
     if dest.exists():
         shutil.rmtree(dest)
-    dest.mkdir(parents=True)
-    shutil.copy2(model, dest / "model.zip")
-    if stats is not None:
-        shutil.copy2(stats, dest / "vecnormalize.pkl")
-    for f in _COPIED:
-        shutil.copy2(run / f, dest / f)
-    plot_learning_curves([run, *seed_runs], max_steps, dest / "learning_curve.png",
-                         f"{name} on {env_id}")
-    card = model_card(name, run, which, seed_runs, max_steps)
-    for extra in append:
-        card += "\n" + extra.read_text().strip() + "\n"
-    (dest / "README.md").write_text(card)
+    part.rename(dest)
     return dest
 
 

@@ -96,3 +96,22 @@ def test_a_model_without_the_statistics_its_run_normalises_with_is_refused(tmp_p
         ship(run, "x", [], [], agents_dir=tmp_path / "agents",
              checkpoint=run / "checkpoints" / "rl_model_2500608_steps.zip")
     assert not (tmp_path / "agents").exists()  # nothing written
+
+
+def test_a_ship_that_fails_leaves_the_agent_shipped_before_as_it_was(tmp_path: Path) -> None:
+    import pytest
+
+    from husky_gym.training.ship import ship
+
+    run = _run_folder(tmp_path, ["train.py"], 2_000_000)
+    agents = tmp_path / "agents"
+    (agents / "x").mkdir(parents=True)
+    (agents / "x" / "model.zip").write_bytes(b"shipped before")
+    missing = tmp_path / "no-such-card.md"  # --append of a file that is not there
+    with pytest.raises(FileNotFoundError):
+        ship(run, "x", [], [missing], agents_dir=agents)
+    assert (agents / "x" / "model.zip").read_bytes() == b"shipped before"
+    assert sorted(p.name for p in agents.iterdir()) == ["x"]  # no partial folder left
+    ship(run, "x", [], [], agents_dir=agents)
+    assert (agents / "x" / "model.zip").read_bytes() == b"x"  # the run's best model now
+    assert (agents / "x" / "README.md").is_file()
