@@ -72,6 +72,7 @@ class StepState:
     next_command: np.ndarray  # (N,) sim time the next command is drawn, s (inf: none)
     steps: np.ndarray  # (N,) steps of the episode so far
     failed: np.ndarray  # (N,) bool: the last step ended the episode with a failure
+    tracking_sum: np.ndarray  # (N,) sum over the episode's steps of the speed tracking, 0-1
 
     @classmethod
     def zeros(cls, n: int, action_size: int, latency: int, gait_rate: float) -> StepState:
@@ -80,7 +81,8 @@ class StepState:
                    gait_rate=np.full(n, gait_rate), push_force=np.zeros(n),
                    push_ends=np.zeros(n), next_push=np.full(n, np.inf),
                    speed_command=np.zeros(n), next_command=np.full(n, np.inf),
-                   steps=np.zeros(n, dtype=int), failed=np.zeros(n, dtype=bool))
+                   steps=np.zeros(n, dtype=int), failed=np.zeros(n, dtype=bool),
+                   tracking_sum=np.zeros(n))
 
     def clear(self, mask: np.ndarray, gait_rate: float) -> None:
         self.previous_action[mask] = 0.0
@@ -93,6 +95,7 @@ class StepState:
         self.next_command[mask] = np.inf
         self.steps[mask] = 0
         self.failed[mask] = False
+        self.tracking_sum[mask] = 0.0
 
 
 class HuskyBatch:
@@ -147,6 +150,7 @@ class HuskyBatch:
         self.push_scale = np.full(n, cfg.push_scale)
         self.beam_width = np.full(n, cfg.beam_width)
         self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
+        self._tracks_speed = cfg.curriculum_levels and cfg.curriculum_advance_on == "tracking"
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:
@@ -218,12 +222,17 @@ class HuskyBatch:
 
     def _advance_curriculum(self, robots: np.ndarray) -> None:
         """Each robot of the index array one level up after ``curriculum_advance_after``
-        episodes in a row without a failure, one down after a failure (nothing before its first
-        episode); then the level's parameters."""
+        passed episodes in a row (``curriculum_advance_on``), one down after a failure (nothing
+        before its first episode); then the level's parameters."""
         cfg, st = self.config, self.state
         played = st.steps[robots] > 0
         failed = played & st.failed[robots]
-        streak = np.where(failed, 0, self.curriculum_streak[robots] + played)
+        passed = played & ~failed
+        if cfg.curriculum_advance_on == "tracking":
+            tracking = st.tracking_sum[robots] / np.maximum(st.steps[robots], 1)
+            passed &= tracking >= cfg.curriculum_tracking_threshold
+        streak = self.curriculum_streak[robots]
+        streak = np.where(passed, streak + 1, np.where(played, 0, streak))
         up = streak >= cfg.curriculum_advance_after
         level = np.clip(self.curriculum_level[robots] + up - failed, 0, cfg.curriculum_levels - 1)
         self.curriculum_level[robots] = level
@@ -307,6 +316,9 @@ class HuskyBatch:
         reward = signals.total_reward(terms)
         st.steps += 1
         st.failed = failure > 0
+        if self._tracks_speed:  # what the curriculum's tracking advance averages
+            error = (x_velocity - st.speed_command) / cfg.tracking_sigma
+            st.tracking_sum += np.exp(-error * error)
         info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
                             st.speed_command.copy(), self.curriculum_level.astype(np.float64))
         if any_diverged:

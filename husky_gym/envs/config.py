@@ -19,6 +19,7 @@ from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 
 _MAX_DRAG_TORQUE_M = 0.1  # N m per N: ten times the assumed size
 _MAX_SPEED_COMMAND_MPS = 1.0  # far above the fastest trot that stays on the beam
+CURRICULUM_ADVANCE_ON = ("survival", "tracking")  # what passes an episode of the curriculum
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
 WRENCH_AXES = ("Fz Mx My", "Fz Mx My Mz")
@@ -111,6 +112,14 @@ class EnvConfig:
     """Episodes in a row without a failure at a level that move a robot one level up, >= 1
     (a failure moves it down at once). With k, a robot settles where it finishes about
     0.5 ** (1 / k) of its episodes: 50 % with 1, 79 % with 3, 87 % with 5."""
+    curriculum_advance_on: str = "survival"
+    """What counts as a passed episode: ``survival``, one without a failure; ``tracking``, one
+    without a failure whose mean of exp(-((v - v_cmd) / ``tracking_sigma``)^2) over its steps
+    is at least ``curriculum_tracking_threshold`` (needs a ``speed_command``; an episode that
+    survives but tracks worse keeps the level and starts the streak again)."""
+    curriculum_tracking_threshold: float = 0.8
+    """Mean speed tracking, in (0, 1], of an episode that passes with
+    ``curriculum_advance_on="tracking"`` (a trained walker tracks 0.88-0.96)."""
     curriculum_beam_width: Range | None = None
     """Beam width at the first and the last curriculum level, m, each in (0, 2] (beam scene;
     ``beam_width_range`` then scales it); None: ``beam_width`` at every level."""
@@ -296,6 +305,19 @@ class EnvConfig:
             raise ValueError(f"curriculum_advance_after must be an integer >= 1, got {k!r}")
         if k != 1 and not self.curriculum_levels:
             raise ValueError(f"curriculum_advance_after={k} needs curriculum_levels >= 2, got 0")
+        on = self.curriculum_advance_on
+        if on not in CURRICULUM_ADVANCE_ON:
+            raise ValueError(f"curriculum_advance_on must be one of {list(CURRICULUM_ADVANCE_ON)}, "
+                             f"got {on!r}")
+        if on == "tracking" and (not self.curriculum_levels or self.speed_command is None):
+            raise ValueError("curriculum_advance_on='tracking' needs curriculum_levels >= 2 and a "
+                             f"speed_command, got {self.curriculum_levels} and "
+                             f"{self.speed_command}")
+        _number("curriculum_tracking_threshold", self.curriculum_tracking_threshold, low=0.0,
+                high=1.0, low_open=True)
+        if self.curriculum_tracking_threshold != 0.8 and on != "tracking":
+            raise ValueError("curriculum_tracking_threshold needs curriculum_advance_on="
+                             f"'tracking', got {on!r}")
         if self.curriculum_beam_width is not None:
             if self.scene != "beam":
                 raise ValueError("curriculum_beam_width needs scene='beam', got "

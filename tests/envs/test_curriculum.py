@@ -92,6 +92,47 @@ def test_the_speed_ceiling_follows_the_level() -> None:
     assert (info["speed_command"] <= 0.4).all()
 
 
+def _speed_vec(threshold: float, n: int = 2, episode_steps: int = 20):
+    return gym.make_vec("HuskyNarrowPathSpeed-v0", num_envs=n, max_episode_steps=episode_steps,
+                        vectorization_mode="vector_entry_point", base_thrust="pid",
+                        speed_command_interval=None, curriculum_levels=3,
+                        curriculum_speed=(0.15, 0.4), curriculum_advance_on="tracking",
+                        curriculum_tracking_threshold=threshold)
+
+
+def _mean_tracking(env, steps: int) -> np.ndarray:
+    """Play one whole episode of zero actions; each robot's mean speed tracking over it."""
+    cfg = env.unwrapped.batch.config
+    total = np.zeros(env.num_envs)
+    for step in range(steps):
+        _, _, terminated, truncated, info = env.step(_zeros(env))
+        assert not terminated.any() and truncated.all() == (step == steps - 1)
+        if step == steps - 1:  # same-step autoreset: the finished episode's last info
+            info = info["final_info"]
+        error = (info["x_velocity"] - info["speed_command"]) / cfg.tracking_sigma
+        total += np.exp(-error * error)
+    return total / steps
+
+
+def test_a_tracking_curriculum_passes_episodes_on_their_mean_tracking() -> None:
+    probe = _speed_vec(threshold=1.0)
+    probe.reset(seed=3)
+    tracking = _mean_tracking(probe, 20)  # what these seeded episodes track, 0 < t < 1
+    assert ((tracking > 0.0) & (tracking < 1.0)).all()
+    assert probe.unwrapped.batch.curriculum_level.tolist() == [0, 0]  # no level passed at 1.0
+    for threshold, level in ((tracking.max() + 1e-9, [0, 0]), (tracking.min() - 1e-9, [1, 1])):
+        env = _speed_vec(threshold=threshold)
+        env.reset(seed=3)
+        np.testing.assert_allclose(_mean_tracking(env, 20), tracking)  # the same episodes
+        assert env.unwrapped.batch.curriculum_level.tolist() == level
+    middle = float(np.sort(tracking).mean())  # one robot above, one below
+    env = _speed_vec(threshold=middle)
+    env.reset(seed=3)
+    _mean_tracking(env, 20)
+    passed = (tracking >= middle).astype(int)
+    assert env.unwrapped.batch.curriculum_level.tolist() == passed.tolist()
+
+
 def test_without_a_curriculum_nothing_moves() -> None:
     env = gym.make_vec("HuskyNarrowPathPush-v2", num_envs=2, max_episode_steps=5,
                        vectorization_mode="vector_entry_point", base_thrust="pid")
@@ -117,6 +158,12 @@ def test_without_a_curriculum_nothing_moves() -> None:
     ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
       "curriculum_advance_after": 2.5}, "curriculum_advance_after"),
     ({"curriculum_advance_after": 3}, "curriculum_advance_after"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
+      "curriculum_advance_on": "distance"}, "curriculum_advance_on"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
+      "curriculum_advance_on": "tracking"}, "curriculum_advance_on"),
+    ({"curriculum_levels": 3, "curriculum_push_scale": (0.0, 1.0),
+      "curriculum_tracking_threshold": 0.5}, "curriculum_tracking_threshold"),
 ])
 def test_bad_curriculum_kwargs_fail_clearly(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
@@ -128,6 +175,9 @@ def test_a_beam_curriculum_needs_the_beam() -> None:
         gym.make("HuskyWalk-v1", curriculum_levels=2, curriculum_beam_width=(0.1, 0.05))
     with pytest.raises(ValueError, match="curriculum_speed"):
         gym.make("HuskyNarrowPathSpeed-v0", curriculum_levels=2, curriculum_speed=(0.05, 0.3))
+    with pytest.raises(ValueError, match="curriculum_tracking_threshold"):
+        gym.make("HuskyNarrowPathSpeed-v0", curriculum_levels=2, curriculum_speed=(0.1, 0.3),
+                 curriculum_advance_on="tracking", curriculum_tracking_threshold=0.0)
 
 
 def test_evaluation_leaves_a_trained_curriculum_out(monkeypatch) -> None:
