@@ -150,7 +150,7 @@ class HuskyBatch:
         self.push_scale = np.full(n, cfg.push_scale)
         self.beam_width = np.full(n, cfg.beam_width)
         self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
-        self._tracks_speed = cfg.curriculum_levels and cfg.curriculum_advance_on == "tracking"
+        self._tracks_speed = bool(cfg.curriculum_levels) and cfg.curriculum_advance_on == "tracking"
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:

@@ -20,6 +20,7 @@ from husky_gym.robot.params import FOOT_KINDS, SCENES, ThrusterParams
 _MAX_DRAG_TORQUE_M = 0.1  # N m per N: ten times the assumed size
 _MAX_SPEED_COMMAND_MPS = 1.0  # far above the fastest trot that stays on the beam
 CURRICULUM_ADVANCE_ON = ("survival", "tracking")  # what passes an episode of the curriculum
+_CURRICULUM_TRACKING = 0.8  # legged_gym's share of the peak tracking reward that widens commands
 
 ACTION_MODES = ("wrench", "residual", "wrench+residual")
 WRENCH_AXES = ("Fz Mx My", "Fz Mx My Mz")
@@ -117,7 +118,7 @@ class EnvConfig:
     without a failure whose mean of exp(-((v - v_cmd) / ``tracking_sigma``)^2) over its steps
     is at least ``curriculum_tracking_threshold`` (needs a ``speed_command``; an episode that
     survives but tracks worse keeps the level and starts the streak again)."""
-    curriculum_tracking_threshold: float = 0.8
+    curriculum_tracking_threshold: float = _CURRICULUM_TRACKING
     """Mean speed tracking, in (0, 1], of an episode that passes with
     ``curriculum_advance_on="tracking"`` (a trained walker tracks 0.88-0.96)."""
     curriculum_beam_width: Range | None = None
@@ -315,7 +316,7 @@ class EnvConfig:
                              f"{self.speed_command}")
         _number("curriculum_tracking_threshold", self.curriculum_tracking_threshold, low=0.0,
                 high=1.0, low_open=True)
-        if self.curriculum_tracking_threshold != 0.8 and on != "tracking":
+        if self.curriculum_tracking_threshold != _CURRICULUM_TRACKING and on != "tracking":
             raise ValueError("curriculum_tracking_threshold needs curriculum_advance_on="
                              f"'tracking', got {on!r}")
         if self.curriculum_beam_width is not None:
