@@ -150,7 +150,6 @@ class HuskyBatch:
         self.push_scale = np.full(n, cfg.push_scale)
         self.beam_width = np.full(n, cfg.beam_width)
         self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
-        self._tracks_speed = bool(cfg.curriculum_levels) and cfg.curriculum_advance_on == "tracking"
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:
@@ -316,7 +315,7 @@ class HuskyBatch:
         reward = signals.total_reward(terms)
         st.steps += 1
         st.failed = failure > 0
-        if self._tracks_speed:  # what the curriculum's tracking advance averages
+        if cfg.curriculum_advance_on == "tracking":  # what the curriculum's advance averages
             error = (x_velocity - st.speed_command) / cfg.tracking_sigma
             st.tracking_sum += np.exp(-error * error)
         info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,

@@ -188,9 +188,10 @@ def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
     dest = agents_dir / name
     # Built beside it and swapped in whole: an error or Ctrl-C on the way leaves the agent
     # shipped before (if any) as it was.
-    part = agents_dir / f".{name}.partial"
-    if part.exists():
-        shutil.rmtree(part)
+    part, old = agents_dir / f".{name}.partial", agents_dir / f".{name}.old"
+    for leftover in (part, old):  # of a ship interrupted before
+        if leftover.exists():
+            shutil.rmtree(leftover)
     part.mkdir(parents=True)
     try:
         shutil.copy2(model, part / "model.zip")
@@ -207,9 +208,10 @@ def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
     except BaseException:
         shutil.rmtree(part, ignore_errors=True)
         raise
-    if dest.exists():
-        shutil.rmtree(dest)
+    if dest.exists():  # two renames: at every moment one whole agent is at dest or at old
+        dest.rename(old)
     part.rename(dest)
+    shutil.rmtree(old, ignore_errors=True)
     return dest
 
 

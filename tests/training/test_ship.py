@@ -112,6 +112,8 @@ def test_a_ship_that_fails_leaves_the_agent_shipped_before_as_it_was(tmp_path: P
         ship(run, "x", [], [missing], agents_dir=agents)
     assert (agents / "x" / "model.zip").read_bytes() == b"shipped before"
     assert sorted(p.name for p in agents.iterdir()) == ["x"]  # no partial folder left
+    (agents / ".x.old").mkdir()  # left by a ship killed between its two renames
     ship(run, "x", [], [], agents_dir=agents)
     assert (agents / "x" / "model.zip").read_bytes() == b"x"  # the run's best model now
+    assert sorted(p.name for p in agents.iterdir()) == ["x"]  # the old agent and leftovers gone
     assert (agents / "x" / "README.md").is_file()
