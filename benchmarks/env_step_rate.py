@@ -8,8 +8,9 @@ robots N: aggregate env steps/s (N robots x steps / wall time; N = 1 is ``gym.ma
 ``gym.make_vec``'s native vector env), with one and two MuJoCo threads, random actions, the
 median of ``--repeats``. ratio = N x frame_skip x (single-threaded bare ``mj_step`` time,
 measured in the same run) / (batched step time): 1.0 means no overhead beyond the physics, above
-1 needs the threads. Resident memory per robot: the process's growth when a vector env of 256
-robots is made and stepped beside one of 16 (imports and shared state already paid), / 256.
+1 needs the threads. Resident memory per robot, measured first: the process's growth when a
+vector env of 256 robots is made and stepped beside one of 16 (imports and shared state already
+paid), / 256.
 Gymnasium's Ant-v5, single and in its SyncVectorEnv of 16, in the same run.
 """
 
@@ -73,6 +74,16 @@ def main() -> None:
                         help="base thrust controllers to time")
     args = parser.parse_args()
 
+    # First, while no env has been made and closed: memory they freed would be reused and
+    # hide the growth.
+    small = gym.make_vec(ENVS[0], num_envs=16, vectorization_mode="vector_entry_point")
+    _rate(small, 16, 20, 1)
+    before = _rss_mb()
+    large = gym.make_vec(ENVS[0], num_envs=256, vectorization_mode="vector_entry_point")
+    _rate(large, 256, 20, 1)
+    print(f"resident memory per robot ({ENVS[0]}): {(_rss_mb() - before) / 256:.2f} MB")
+    small.close()
+    large.close()
     beam = build_model(RobotParams(), SceneParams(name="beam"))
     mj_s = 1.0 / steps_per_second(beam, 20_000, 5)
     print(f"bare mj_step, beam model, one thread: {mj_s * 1e6:.1f} us")
@@ -93,14 +104,6 @@ def main() -> None:
                     print(f"{env_id:<24} {base:<5} {n:>4} {threads:>7} {rate:>9.0f} "
                           f"{ratio:>6.2f}", flush=True)
                     env.close()
-    small = gym.make_vec(ENVS[0], num_envs=16, vectorization_mode="vector_entry_point")
-    _rate(small, 16, 20, 1)
-    before = _rss_mb()
-    large = gym.make_vec(ENVS[0], num_envs=256, vectorization_mode="vector_entry_point")
-    _rate(large, 256, 20, 1)
-    print(f"resident memory per robot: {(_rss_mb() - before) / 256:.2f} MB")
-    small.close()
-    large.close()
     ant_s = 1.0 / steps_per_second(ant_model(), 20_000, 5)
     ant = gym.make("Ant-v5")
     rate = _rate(ant, 1, args.steps, args.repeats)
