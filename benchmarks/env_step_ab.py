@@ -36,6 +36,7 @@ def _worker() -> None:
     import gymnasium as gym
     import mujoco
     import numpy as np
+    from stepping import step_through  # this folder: the loop env_step_rate.py times
 
     import husky_gym  # noqa: F401  (registers the ids)
     from husky_gym.robot.model import build_model
@@ -68,17 +69,11 @@ def _worker() -> None:
 
     def rate(env_id: str, n: int, threads: int, steps: int, seed: int) -> dict:
         env = env_of(env_id, n, threads)
-        vector = n > 1
         rng = np.random.default_rng(seed)
         actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
         env.reset(seed=seed)
         physics[0] = 0.0
-        start = time.perf_counter()
-        for a in actions:
-            _, _, terminated, truncated, _ = env.step(a)
-            if not vector and (terminated or truncated):
-                env.reset()
-        wall = time.perf_counter() - start
+        wall = step_through(env, actions)
         return {"rate": n * steps / wall, "frame_skip": env.unwrapped.config.frame_skip,
                 "physics_ms": physics[0] / steps * 1e3, "wall_ms": wall / steps * 1e3}
 

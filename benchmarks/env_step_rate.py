@@ -19,11 +19,11 @@ from __future__ import annotations
 import argparse
 import resource
 import statistics
-import time
 
 import gymnasium as gym
 import numpy as np
 from mj_step_rate import ant_model, steps_per_second  # this folder: the same bare-step timing
+from stepping import step_through
 
 import husky_gym  # noqa: F401
 from husky_gym.robot.model import build_model
@@ -46,19 +46,13 @@ def _rss_mb() -> float:
 
 def _rate(env, n: int, batch_steps: int, repeats: int) -> float:
     """Aggregate robot steps/s, median of ``repeats`` runs of ``batch_steps`` env steps."""
-    vector = isinstance(env, gym.vector.VectorEnv)
     space = env.action_space
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (batch_steps, *space.shape)).astype(np.float32)
     rates = []
     for r in range(repeats):
         env.reset(seed=r)
-        start = time.perf_counter()
-        for a in actions:
-            _, _, terminated, truncated, _ = env.step(a)
-            if not vector and (terminated or truncated):
-                env.reset()
-        rates.append(n * batch_steps / (time.perf_counter() - start))
+        rates.append(n * batch_steps / step_through(env, actions))
     return statistics.median(rates)
 
 

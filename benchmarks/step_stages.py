@@ -26,6 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from mj_step_rate import steps_per_second  # this folder: the same bare-step timing
+from stepping import step_through
 
 import husky_gym  # noqa: F401
 from husky_gym.envs import signals
@@ -83,15 +84,9 @@ def _run(env: Any, n: int, steps: int, seed: int, zero: bool, clock: _Clock) -> 
     rng = np.random.default_rng(seed)
     actions = (np.zeros((steps, *shape), dtype=np.float32) if zero
                else rng.uniform(-1, 1, (steps, *shape)).astype(np.float32))
-    vector = n > 1
     env.reset(seed=seed)
     clock.clear()
-    start = time.perf_counter()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(a)
-        if not vector and (terminated or truncated):
-            env.reset()
-    wall = time.perf_counter() - start
+    wall = step_through(env, actions)
     out = {stage: s / steps * 1e3 for stage, s in clock.seconds.items()}
     out["rest"] = wall / steps * 1e3 - sum(out.values())
     out["step"] = wall / steps * 1e3
