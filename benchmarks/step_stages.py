@@ -4,9 +4,10 @@
         [--id HuskyNarrowPath-v1] [--base none] [--threads 1] [--actions zero random]
 
 N robots (N = 1: ``gym.make``; N > 1: the native vector env) step ``--steps // N`` times, from
-``reset(seed=repeat)``, with zero actions (the open-loop gait: no resets in 10 s, no EDF
-saturation) or uniform random ones (EDFs saturate, some feet are out of reach, and an episode
-ends every ~70 steps, so most steps of 64 robots reset one). Every stage of ``HuskyBatch`` is
+``reset(seed=repeat)``, with zero actions (the open-loop gait, no EDF saturation; without a base
+thrust it falls in roll after a few seconds, on the MPC it walks whole episodes) or uniform
+random ones (EDFs saturate, some feet are out of reach, and an episode ends every ~70 steps, so
+most steps of 64 robots reset one). Every stage of ``HuskyBatch`` is
 timed where it is called, the outermost stage owning what it calls: a reset (SAME_STEP autoreset:
 draw, restart, measure and observe the robots that ended) is one stage, the measurement inside
 it is not counted again. "rest" is the step's wall time minus the stages': the vector env's
@@ -78,7 +79,7 @@ def _instrument(env: Any, clock: _Clock) -> None:
         setattr(obj, name, clock.wrap(stage, getattr(obj, name)))
 
 
-def _run(env: Any, n: int, steps: int, seed: int, zero: bool, clock: _Clock) -> dict[str, float]:
+def _run(env: Any, steps: int, seed: int, zero: bool, clock: _Clock) -> dict[str, float]:
     """ms per env step of each stage over one run of ``steps`` env steps."""
     shape = env.action_space.shape
     rng = np.random.default_rng(seed)
@@ -107,7 +108,7 @@ def _measure_columns(args: argparse.Namespace, clock: _Clock) -> tuple[dict, flo
                                    threads=args.threads, vectorization_mode="vector_entry_point")
             _instrument(env, clock)
             steps = max(args.steps // n, 20)
-            runs = [_run(env, n, steps, r, kind == "zero", clock) for r in range(args.repeats)]
+            runs = [_run(env, steps, r, kind == "zero", clock) for r in range(args.repeats)]
             results[n, kind] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
             results[n, kind]["frame_skip"] = env.unwrapped.config.frame_skip
             env.close()
