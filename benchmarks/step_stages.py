@@ -5,7 +5,7 @@
 
 N robots (N = 1: ``gym.make``; N > 1: the native vector env) step ``--steps // N`` times, from
 ``reset(seed=repeat)``, with zero actions (the open-loop gait, no EDF saturation; without a base
-thrust it falls in roll after a few seconds, on the MPC it walks whole episodes) or uniform
+thrust it falls in roll after a few seconds, on the MPC it mostly walks whole episodes) or uniform
 random ones (EDFs saturate, some feet are out of reach, and an episode ends every ~70 steps, so
 most steps of 64 robots reset one). Every stage of ``HuskyBatch`` is
 timed where it is called, the outermost stage owning what it calls: a reset (SAME_STEP autoreset:
