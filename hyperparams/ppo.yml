@@ -4,7 +4,9 @@
 # Small initial action noise (log_std -2.5) and step size (1e-4): the base is already a
 # working controller, and with log_std -1.5 and 3e-4 the narrow-path agent lost the full
 # episodes it had at 40k steps (evaluation episode length fell from 1000 to about 250).
-HuskyWalk-v1: &husky-ppo
+# As released: one env, rollouts of 2048 steps (HuskyWalk-v0 and the recipes built on it below
+# that reproduce published results).
+HuskyWalk-v0: &husky-ppo
   n_timesteps: !!float 8e5
   policy: 'MlpPolicy'
   n_envs: 1
@@ -20,10 +22,22 @@ HuskyWalk-v1: &husky-ppo
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-2.5, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
 
-HuskyNarrowPath-v1: &narrowpath
+# The same rollouts from 16 robots of the native vector env (16 x 128 = 2048 steps), as the push
+# recipe does since HuskyNarrowPathPush-v2: the same updates, about 4 x the env steps/s.
+HuskyWalk-v1:
+  <<: *husky-ppo
+  n_envs: 16
+  n_steps: 128
+
+HuskyNarrowPath-v0: &narrowpath
   <<: *husky-ppo
   env_kwargs:
     base_thrust: pid
+
+HuskyNarrowPath-v1:
+  <<: *narrowpath
+  n_envs: 16
+  n_steps: 128
 
 # The pushed narrow path: the shipped agent's recipe (husky_gym/agents/ppo-narrowpath-push).
 # A residual on top of the thrust MPC (base_thrust: mpc), with domain randomisation (friction,
@@ -77,8 +91,6 @@ HuskyNarrowPathSpeed-v0:
 
 # The ids as released (their observation's previous_action lags one step) train as their newer
 # versions; HuskyNarrowPathPush-v0 as the narrow path.
-HuskyWalk-v0: *husky-ppo
-HuskyNarrowPath-v0: *narrowpath
 HuskyNarrowPathPush-v0: *narrowpath
 # The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
 HuskyLabTrot-v0: *husky-ppo
