@@ -120,8 +120,9 @@ def _fields(m) -> dict:
 
 
 def _readings(n: int, count: int) -> tuple[list, tuple]:
-    """``count`` readings of n robots stepped with random actions, and measure()'s other
-    arguments (stance per reading, the batch's constants)."""
+    """``count`` readings of n robots stepped with random actions with what else measure()
+    takes per step (gait phase, stance, the robots' friction coefficients), and the batch's
+    constants."""
     env = gym.make_vec("HuskyNarrowPathPush-v2", num_envs=n,
                        vectorization_mode="vector_entry_point")
     batch = env.unwrapped.batch
@@ -131,9 +132,8 @@ def _readings(n: int, count: int) -> tuple[list, tuple]:
     for _ in range(count):
         env.step(rng.uniform(-1, 1, env.action_space.shape))
         readings.append((batch.sim.read(), batch.pipeline.phase.copy(),
-                         batch.pipeline.stance.copy()))
-    const = (batch._mu.copy(), batch.max_thrust, batch.on_path, batch.cone_params,
-             batch.robot.servo)
+                         batch.pipeline.stance.copy(), batch.sim.friction_coefficient()))
+    const = (batch.max_thrust, batch.on_path, batch.cone_params, batch.robot.servo)
     env.close()
     return readings, const
 
@@ -151,22 +151,21 @@ def main(argv: list[str] | None = None) -> dict[int, dict[str, float]]:
     report = {}
     print(f"{'N':>4} {'numpy us':>9} {'kernel us':>10} {'ratio':>6}  bit-equal fields")
     for n in args.robots:
-        readings, (mu, max_thrust, on_path, cone, servo) = _readings(n, args.calls)
-        equal = dict.fromkeys(_fields(measure(*readings[0][:3], mu, max_thrust, on_path, cone,
-                                              servo)), True)
-        for reading, phase, stance in readings:  # also compiles the kernel at the first call
+        readings, (max_thrust, on_path, cone, servo) = _readings(n, args.calls)
+        equal: dict[str, bool] = {}
+        for reading, phase, stance, mu in readings:  # also compiles the kernel at the first call
             ref = _fields(measure(reading, phase, stance, mu, max_thrust, on_path, cone, servo))
             got = compiled_measure(kernel, reading, stance, mu, max_thrust, on_path, cone, servo)
-            for name in equal:
-                equal[name] &= ref[name].tobytes() == got[name].tobytes()
+            for name in ref:
+                equal[name] = equal.get(name, True) and ref[name].tobytes() == got[name].tobytes()
         numpy_us, kernel_us = [], []
         for _ in range(args.repeats):
             start = time.perf_counter()
-            for reading, phase, stance in readings:
+            for reading, phase, stance, mu in readings:
                 measure(reading, phase, stance, mu, max_thrust, on_path, cone, servo)
             numpy_us.append((time.perf_counter() - start) / len(readings) * 1e6)
             start = time.perf_counter()
-            for reading, _, stance in readings:
+            for reading, _, stance, mu in readings:
                 compiled_measure(kernel, reading, stance, mu, max_thrust, on_path, cone, servo)
             kernel_us.append((time.perf_counter() - start) / len(readings) * 1e6)
         a, b = statistics.median(numpy_us), statistics.median(kernel_us)
