@@ -19,6 +19,7 @@ one reading per step); each call of either side builds its output arrays. Median
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -27,7 +28,9 @@ import gymnasium as gym
 import numpy as np
 
 import husky_gym  # noqa: F401
-from husky_gym.envs.measurement import measure
+from husky_gym.envs.measurement import Measurement, measure
+
+_PASSED_THROUGH = ("sim", "cone", "gait_phase", "stance")
 
 try:
     import numba
@@ -43,9 +46,9 @@ def _kernel():
                torque, joint_vel, kt, resistance, idle_total, voltage,
                in_contact, util, slip, cost, violation, roll_error, roll_rate, path,
                fraction, power, current):
-        n = normal.shape[0]
+        n, feet = normal.shape
         for i in range(n):
-            for k in range(4):
+            for k in range(feet):
                 f = normal[i, k]
                 touching = f >= min_normal
                 in_contact[i, k] = touching
@@ -60,10 +63,10 @@ def _kernel():
                 part = part if part <= 1.0 else 1.0
                 cost[i, k] = ramp + part
                 violation[i, k] = touching and (u >= viol_u or s >= viol_s)
-            anyone = stance[i, 0] or stance[i, 1] or stance[i, 2] or stance[i, 3]
+            anyone = stance[i].any()
             count = 0.0
             sy, sz, vy, vz = -0.0, -0.0, 0.0, 0.0
-            for k in range(4):
+            for k in range(feet):
                 on = stance[i, k] or not anyone
                 count += 1.0 if on else 0.0
                 sy += feet_pos[i, k, 1] if on else -0.0
@@ -79,10 +82,10 @@ def _kernel():
             roll_rate[i] = (dy * rz - ry * dz) / norm2 if norm2 > 0.0 else 0.0
             path[i, 0] = trunk_y[i] if on_path else 0.0
             path[i, 1] = yaw[i] if on_path else 0.0
-            for k in range(4):
+            for k in range(thrust.shape[1]):
                 fraction[i, k] = thrust[i, k] / max_thrust
             p = idle_total
-            for j in range(12):
+            for j in range(torque.shape[1]):
                 c = abs(torque[i, j]) / kt
                 w = torque[i, j] * joint_vel[i, j]
                 p += c * c * resistance + (w if w >= 0.0 else 0.0)
@@ -100,7 +103,7 @@ def compiled_measure(kernel, r, stance, mu, max_thrust, on_path, cone, servo) ->
            "roll_error_rate": np.empty(n), "path": np.empty((n, 2)),
            "thrust_fraction": np.empty((n, 4)), "servo_power_w": np.empty(n),
            "servo_current_a": np.empty(n)}
-    idle = servo.supply_voltage_v * servo.idle_current_a * 12
+    idle = servo.supply_voltage_v * servo.idle_current_a * r.joint_torques.shape[1]
     kernel(r.foot_normal, r.foot_tangential, r.foot_velocities, mu, cone.min_normal_n,
            cone.utilisation_margin, cone.slip_speed_ref_mps, cone.violation_utilisation,
            cone.violation_slip_mps, r.com_position, r.com_velocity, r.foot_positions, stance,
@@ -110,13 +113,11 @@ def compiled_measure(kernel, r, stance, mu, max_thrust, on_path, cone, servo) ->
     return out
 
 
-def _fields(m) -> dict:
-    return {"in_contact": m.cone.in_contact, "utilisation": m.cone.utilisation,
-            "slip_speed": m.cone.slip_speed, "cost": m.cone.cost,
-            "violation": m.cone.violation, "roll_error": m.roll_error,
-            "roll_error_rate": m.roll_error_rate, "path": m.path,
-            "thrust_fraction": m.thrust_fraction, "servo_power_w": m.servo_power_w,
-            "servo_current_a": m.servo_current_a}
+def _fields(m: Measurement) -> dict:
+    """Every field ``measure`` computes (the cone metrics' and its own), by name; the inputs it
+    passes through (the reading, the gait's phase and stance) left out."""
+    own = [f.name for f in dataclasses.fields(m) if f.name not in _PASSED_THROUGH]
+    return {**m.cone._asdict(), **{name: getattr(m, name) for name in own}}
 
 
 def _readings(n: int, count: int) -> tuple[list, tuple]:

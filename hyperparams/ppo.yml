@@ -89,8 +89,8 @@ HuskyNarrowPathSpeed-v0:
     beam_width_range: [0.9, 1.1]
     residual_scale: [0.03, 0.01, 0.01]  # 3 cm forward: the stride's length to walk faster with
 
-# The ids as released (their observation's previous_action lags one step) train as their newer
-# versions; HuskyNarrowPathPush-v0 as the narrow path.
+# The pushed path as released (its observation's previous_action lags one step) trains as the
+# released narrow path.
 HuskyNarrowPathPush-v0: *narrowpath
 # The lab set-up: the walk recipe; the id's own kwargs (cross feet, rope, stabilize base).
 HuskyLabTrot-v0: *husky-ppo
