@@ -10,18 +10,24 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
+import husky_gym  # noqa: F401  (registers the envs)
+from husky_gym.control.roll_pid import support_lean
 from husky_gym.dynamics.allocation import DEFAULT_PRIORITY, ThrusterAllocation
+from husky_gym.dynamics.energy import servo_power
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
+from husky_gym.envs import signals
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
-from husky_gym.locomotion.pipeline import LegPipeline, _smoothstep
+from husky_gym.locomotion.pipeline import LegPipeline, leg_kinematics
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import FootParams, RobotParams, SceneParams, ThrusterParams
 from husky_gym.sim import HuskySim
+from husky_gym.sim.adapter import rpy_rows
 
 ROBOT = RobotParams()
 DT = 0.01
@@ -123,14 +129,24 @@ def test_batched_cone_metrics_are_the_former_formulas() -> None:
 
 # -- leg pipeline ------------------------------------------------------------------------------
 
-def test_line_weight_is_the_blend_weight() -> None:
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+
+
+def test_line_shift_is_the_blend_weight() -> None:
+    """The targets' shift onto the centre line is the shift times the blend weight, added to
+    the robots off the line, as first written in numpy."""
     scheduler = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0).scheduler
     times = np.linspace(0.0, scheduler.duration_s + 0.1, 2001)
-    for t in times:
-        assert _same(scheduler._line_weight(float(t)), scheduler._line_blend(float(t))[0])
-    weights = scheduler._line_weight(times)  # (N, 4) for N times, row by row the same
-    assert _same(weights, scheduler._line_blend(times)[0])
-    assert _same(weights, np.array([scheduler._line_weight(float(t)) for t in times]))
+    targets, timing = scheduler.targets_at(times)
+    piece = scheduler._locate(times)[0]
+    plain = scheduler._polynomial(scheduler._pos, piece, scheduler._locate(times)[-1])
+    off = scheduler._off_line(times, timing.done)
+    assert off is not None and off.any() and not off.all()
+    plain[off, :, 1] += scheduler._line_shift * scheduler._line_blend(times[off])[0]
+    assert _bits(targets, plain)
+    for k in (0, 700, 2000):  # a robot alone gets its row's bits
+        assert _bits(scheduler.targets_at(float(times[k]))[0], targets[k])
 
 
 def test_path_placement_matches_the_vectorised_update() -> None:
@@ -248,3 +264,186 @@ def test_divergence_check_reads_warnings_and_non_finite_state() -> None:
         sim.reset()
         getattr(sim.data, field)[0] = value
         assert not sim.state_is_finite() and sim.diverged()
+
+
+# -- compiled kernels against the numpy forms they replaced ------------------------------------
+
+def _former_support_lean(com, com_v, feet, feet_v, stance):
+    on = stance | ~stance.any(axis=1, keepdims=True)
+    count = on.sum(axis=1, dtype=float)[:, None, None]
+    a = np.where(on[:, None, :, None], np.stack([feet, feet_v], axis=1), -0.0)
+    start = np.array([-0.0, 0.0])[:, None]
+    support = (start + a[:, :, 0] + a[:, :, 1] + a[:, :, 2] + a[:, :, 3]) / count
+    d = np.stack([com, com_v], axis=1) - support
+    dy, dz, vy, vz = d[:, 0, 1], d[:, 0, 2], d[:, 1, 1], d[:, 1, 2]
+    lean = np.array([math.atan2(-y, z) for y, z in zip(dy.tolist(), dz.tolist())])
+    norm2 = dy * dy + dz * dz
+    moving = norm2 > 0.0
+    return lean, np.where(moving, (dy * vz - vy * dz) / np.where(moving, norm2, 1.0), 0.0)
+
+
+def test_support_lean_is_the_former_numpy_form() -> None:
+    rng = np.random.default_rng(21)
+    n = 400
+    com, com_v = rng.normal(0, 0.05, (n, 3)) + [0.0, 0.0, 0.3], rng.normal(0, 0.3, (n, 3))
+    feet, feet_v = rng.normal(0, 0.1, (n, 4, 3)), rng.normal(0, 0.3, (n, 4, 3))
+    stance = rng.random((n, 4)) < 0.5
+    stance[:20] = False  # flight: all four feet
+    feet[20:30], com[20:30], feet_v[20:30] = 0.0, 0.0, -0.0  # a zero lever: rate 0
+    got = support_lean(com, com_v, feet, feet_v, stance)
+    for a, b in zip(got, _former_support_lean(com, com_v, feet, feet_v, stance), strict=True):
+        assert _bits(a, b)
+
+
+def test_servo_power_is_the_former_numpy_form() -> None:
+    rng = np.random.default_rng(22)
+    torque, velocity = rng.normal(0, 2, (300, 12)), rng.normal(0, 5, (300, 12))
+    torque[::9] = -0.0
+    servo = ROBOT.servo
+    current = np.abs(torque) / servo.torque_constant_nm_per_a
+    per_servo = (current * current * servo.winding_resistance_ohm
+                 + np.maximum(torque * velocity, 0.0))
+    terms = np.concatenate([np.full((300, 1), servo.supply_voltage_v * servo.idle_current_a
+                                    * 12), per_servo], axis=1)
+    power = np.add.accumulate(terms, axis=-1)[:, -1]
+    got_power, got_current = servo_power(torque, velocity, servo)
+    assert _bits(got_power, power)
+    assert _bits(got_current, power / servo.supply_voltage_v)
+
+
+def test_quaternion_angles_are_the_former_numpy_form() -> None:
+    rng = np.random.default_rng(23)
+    quat = rng.normal(0, 1, (500, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    quat[:5] = [0.5, 0.5, 0.5, -0.5]  # pitch at the asin clamp
+    quat[5] = np.nan
+    w, x, y, z = quat.T
+    s = 2.0 * (w * y - z * x)
+    s = np.where(s < 1.0, s, 1.0)
+    s = np.where(s > -1.0, s, -1.0)
+    ref = np.stack([np.array(list(map(math.atan2, 2.0 * (w * x + y * z),
+                                      1.0 - 2.0 * (x * x + y * y)))),
+                    np.array(list(map(math.asin, s))),
+                    np.array(list(map(math.atan2, 2.0 * (w * z + x * y),
+                                      1.0 - 2.0 * (y * y + z * z))))], axis=1)
+    assert _bits(rpy_rows(quat), ref)
+
+
+def _former_planar_ik(kin, a, b, d2):
+    cos_k = (d2 - kin._sum_sq) * kin._inv_2l1l2
+    c = np.minimum(np.maximum(cos_k, -1.0), 1.0)
+    knee = np.arccos(c)
+    knee += c - cos_k
+    big_a = kin._l1 + kin._l2 * c
+    big_b = kin._l2 * np.sqrt(1.0 - c * c)
+    return np.arctan2(b * big_a - a * big_b, a * big_a + b * big_b), knee
+
+
+def test_inverse_kinematics_is_the_former_numpy_form() -> None:
+    kin = leg_kinematics(ROBOT)
+    rng = np.random.default_rng(24)
+    p = rng.normal(0, 0.08, (2000, 3)) + [0.0, 0.0, -0.15]  # many reachable, some not
+    x, y, z = p.T
+    sgn = np.copysign(1.0, -z)
+    r = np.hypot(y, z)
+    raw = np.empty_like(p)
+    raw[:, 0] = np.arctan2(y * sgn, -z * sgn)
+    raw[:, 1], raw[:, 2] = _former_planar_ik(kin, r * sgn, -x, x * x + r * r)
+    q = np.minimum(np.maximum(raw, kin.joint_lower), kin.joint_upper)
+    dev = np.abs(raw - q)
+    ok = dev[:, 0] + dev[:, 1] + dev[:, 2] <= 1e-10
+    assert 0 < ok.sum() < len(ok)
+    got_q, got_ok = kin.inverse(p)
+    assert _bits(got_ok, ok) and _bits(got_q[ok], q[ok])
+    # The projection's planar solutions, candidates broadcast against one target each.
+    c, b = rng.normal(0.15, 0.1, (300, 2)), rng.normal(0, 0.1, (300, 1))
+    for got, ref in zip(kin._planar_ik(c, b, c * c + b * b),
+                        _former_planar_ik(kin, c, b, c * c + b * b), strict=True):
+        assert _bits(got, ref)
+
+
+def test_gait_schedule_lookup_is_the_former_numpy_form() -> None:
+    scheduler = LegPipeline(gait("trot"), ROBOT, DT, 3.0).scheduler
+    t = np.concatenate([np.linspace(0.0, scheduler.duration_s + 0.2, 3001), [0.0, 1e-12]])
+    tau = t - scheduler._half
+    part = scheduler._part_starts.searchsorted(t, "right")
+    cycle = np.minimum(np.floor_divide(tau, scheduler._period), scheduler._repeats - 1)
+    local = tau - cycle * scheduler._period
+    block = scheduler._later_block_starts.searchsorted(local, "right")
+    s = np.clip((local - scheduler._block_starts[block]) / scheduler._durations[block], 0, 1)
+    piece, segment = block + 1, cycle.astype(np.intp) * scheduler._k + block + 1
+    walking = part == 1
+    s = np.where(walking, s, np.where(part == 0, t, tau - scheduler._walk_s) / scheduler._half)
+    s[part == 3] = 1.0
+    piece = np.where(walking, piece, scheduler._part_piece[part])
+    segment = np.where(walking, segment, scheduler._part_segment[part])
+    phase = tau / scheduler._period % 1.0
+    phase[phase >= 1.0] = 0.0
+    powers = np.multiply.accumulate(
+        np.concatenate([np.ones((len(t), 1)), np.repeat(s[:, None], scheduler._width - 1, 1)],
+                       axis=1), axis=1)
+    ref = (piece, segment, np.where(walking, block, -1), s, phase, powers)
+    assert len(set(part.tolist())) == 4  # both half steps, the gait and done
+    for got, want in zip(scheduler._locate(t), ref, strict=True):
+        assert _bits(got, want)
+
+
+def test_rate_limit_is_the_former_numpy_form() -> None:
+    pipeline = LegPipeline(gait("trot"), ROBOT, DT, 3.0, n=50)
+    limiter = pipeline.limiter
+    rng = np.random.default_rng(25)
+    for _ in range(20):
+        target = rng.normal(0, 1.0, (50, 4, 3))
+        prev, step = limiter._prev.copy(), limiter._step
+        cmd = np.minimum(np.maximum(target, prev - step), prev + step)
+        cmd = np.minimum(np.maximum(cmd, limiter._lo_b), limiter._hi_b)
+        assert _bits(limiter(target), cmd)
+
+
+@pytest.mark.parametrize("env_id", ["HuskyNarrowPathPush-v2", "HuskyNarrowPathSpeed-v0"])
+def test_reward_terms_and_failures_are_the_former_numpy_forms(env_id: str) -> None:
+    env = gym.make_vec(env_id, num_envs=16, vectorization_mode="vector_entry_point")
+    batch = env.unwrapped.batch
+    cfg = batch.config
+    rng = np.random.default_rng(26)
+    env.reset(seed=1)
+    failed = 0
+    for _ in range(150):  # the batch alone: no resets, robots that fail go on
+        m, previous = batch.measured, batch.state.previous_action.copy()
+        action = rng.uniform(-1, 1, env.action_space.shape)
+        x_velocity = rng.normal(0, 0.3, 16)
+        command = rng.uniform(0.1, 0.4, 16)
+        got = signals.reward_terms(m, x_velocity, action, previous, cfg, command)
+
+        def row_sum(a):
+            return np.add.accumulate(a, axis=-1)[..., -1]
+        error = (x_velocity - command) / cfg.tracking_sigma
+        ref = {"forward": cfg.forward_reward_weight * x_velocity,
+               "alive": np.full(16, cfg.healthy_reward),
+               "roll": -cfg.roll_cost_weight * m.sim.trunk_rpy[:, 0] ** 2,
+               "cone": -cfg.cone_cost_weight * row_sum(m.cone.cost),
+               "thrust": -cfg.thrust_cost_weight * row_sum(m.thrust_fraction ** 2),
+               "action_rate": -cfg.action_rate_cost_weight * row_sum((action - previous) ** 2),
+               "tracking": (cfg.tracking_reward_weight * np.exp(-error * error)
+                            if cfg.has_speed_command else np.zeros(16))}
+        assert list(got) == list(ref)
+        for name in ref:
+            assert _bits(got[name], ref[name]), name
+        total = ref["forward"].copy()
+        for name in list(ref)[1:]:
+            total += ref[name]
+        assert _bits(signals.total_reward(got), total)
+        z = m.sim.trunk_position[:, 2]
+        support = batch._support_z
+        checks = [z < support + cfg.min_trunk_clearance, z > batch._max_trunk_z,
+                  m.sim.trunk_contact, np.abs(m.sim.trunk_rpy[:, 0]) > cfg.max_roll,
+                  m.sim.foot_positions[:, :, 2].min(axis=1) < support - signals.BEAM_DROP_M]
+        codes = np.zeros(16, dtype=int)
+        for code, check in list(enumerate(checks, start=2))[::-1]:
+            codes[check] = code
+        got_codes = signals.failure_codes(m, cfg, support, batch._max_trunk_z, True)
+        assert _bits(got_codes, codes)
+        failed += int((codes > 0).sum())
+        batch.step(batch.check_actions(action))
+    env.close()
+    assert failed > 0  # the random actions ended some episodes

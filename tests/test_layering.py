@@ -14,13 +14,14 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "husky_gym"
 PURE = ("locomotion", "dynamics", "control")
 FORBIDDEN = ("mujoco", "gymnasium", "torch", "stable_baselines3")
-# Layers a package may import from, besides itself (arrows point down the architecture list).
+# Layers a package may import from, besides itself (arrows point down the architecture list);
+# ``husky_gym.compiled`` (the kernels' decorator) sits below them all and imports no layer.
 ALLOWED = {
     "robot": set(),
-    "locomotion": {"robot"},
-    "dynamics": {"robot", "locomotion"},
-    "control": {"robot", "locomotion", "dynamics"},
-    "sim": {"robot"},
+    "locomotion": {"robot", "compiled"},
+    "dynamics": {"robot", "locomotion", "compiled"},
+    "control": {"robot", "locomotion", "dynamics", "compiled"},
+    "sim": {"robot", "compiled"},
 }
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from husky_gym.compiled import kernel
 from husky_gym.control.protocol import BalanceInput, check_controller
 
 # +1 for EDFs on the right side (-y): order FR, FL, BR, BL.
@@ -39,14 +40,38 @@ def _finite(parameter: str, value: object, shape: tuple[int, ...] | None = None)
     return a
 
 
+@kernel
+def _lean_of(dy: float, dz: float) -> float:  # pragma: no cover - compiled
+    """The lean of the lever (dy, dz), support to CoM in the world y-z plane."""
+    return math.atan2(-dy, dz)
+
+
+@kernel
+def _lean_rate_of(dy: float, dz: float, vy: float, vz: float) -> float:  # pragma: no cover
+    """Its rate with the lever's rate (vy, vz); 0 for a zero lever."""
+    norm2 = dy * dy + dz * dz
+    return (dy * vz - vy * dz) / norm2 if norm2 > 0.0 else 0.0
+
+
+@kernel
+def _leans(dy, dz, vy, vz):  # pragma: no cover - compiled
+    """(lean, rate) of each entry of four (n,) arrays (rates only where vy is non-empty)."""
+    n = dy.shape[0]
+    lean, rate = np.empty(n), np.empty(vy.shape[0])
+    for i in range(n):
+        lean[i] = _lean_of(dy[i], dz[i])
+    for i in range(vy.shape[0]):
+        rate[i] = _lean_rate_of(dy[i], dz[i], vy[i], vz[i])
+    return lean, rate
+
+
 def _lean(dy: np.ndarray, dz: np.ndarray) -> np.ndarray:
-    return np.fromiter(map(math.atan2, (-dy).tolist(), dz.tolist()), float, count=dy.size)
+    return _leans(dy, dz, dy[:0], dz[:0])[0]
 
 
 def _lean_rate(dy: np.ndarray, dz: np.ndarray, vy: np.ndarray, vz: np.ndarray) -> np.ndarray:
-    norm2 = dy * dy + dz * dz
-    moving = norm2 > 0.0
-    return np.where(moving, (dy * vz - vy * dz) / np.where(moving, norm2, 1.0), 0.0)
+    return _leans(dy.reshape(-1), dz.reshape(-1), vy.reshape(-1),
+                  vz.reshape(-1))[1].reshape(dy.shape)
 
 
 def inverted_pendulum_roll(com_world: object, support_world: object) -> float | np.ndarray:
@@ -115,33 +140,44 @@ def support_lean(com_world: object, com_velocity: object, feet_world: object,
     if on.shape != (n, N_FEET) or on.dtype != bool:
         raise ValueError(f"stance must be booleans of shape {(n, N_FEET)}, "
                          f"got {on.dtype} of shape {on.shape}")
-    return support_lean_of_motion(np.stack([com, com_v], axis=1),
-                                  np.stack([feet, feet_v], axis=1), on)
+    return support_lean_of_motion(com, com_v, feet, feet_v, on)
 
 
-# Where the support point's sums start: its position as a float loop sums (from the first
-# selected foot), its velocity as ndarray.mean(axis=0) does (from +0.0); they differ only in
-# the sign of an all-zero sum.
-_SUPPORT_SUM_START = np.array([-0.0, 0.0])[:, None]
-
-
-def support_lean_of_motion(com_motion: np.ndarray, feet_motion: np.ndarray,
+def support_lean_of_motion(com_world: np.ndarray, com_velocity: np.ndarray,
+                           feet_world: np.ndarray, feet_velocity: np.ndarray,
                            stance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``support_lean`` of finite inputs of the right shapes, positions and velocities side by
-    side: com_motion (N, 2, 3) the CoM's position and velocity, feet_motion (N, 2, 4, 3) the
-    feet's, stance (N, 4) bool.
+    """``support_lean`` of finite float arrays of its shapes and a bool stance (N, 4).
 
-    The support point and its velocity are the means of the stance feet's rows, added to their
-    starts in leg order and divided by the count; the other feet enter as -0.0, which leaves
-    any sum unchanged: the rounding of the single-robot lean, signed zeros included.
+    The support point and its velocity are the means of the stance feet's rows, added in leg
+    order and divided by the count: the rounding of the single-robot lean, signed zeros
+    included.
     """
-    on = stance | ~stance.any(axis=1, keepdims=True)
-    count = on.sum(axis=1, dtype=float)[:, None, None]
-    a = np.where(on[:, None, :, None], feet_motion, -0.0)
-    support = (_SUPPORT_SUM_START + a[:, :, 0] + a[:, :, 1] + a[:, :, 2] + a[:, :, 3]) / count
-    d = com_motion - support  # (N, 2, 3): the lever, support to CoM, and its rate
-    dy, dz = d[:, 0, 1], d[:, 0, 2]
-    return _lean(dy, dz), _lean_rate(dy, dz, d[:, 1, 1], d[:, 1, 2])
+    return _support_leans(com_world, com_velocity, feet_world, feet_velocity, stance)
+
+
+@kernel
+def _support_leans(com, com_v, feet, feet_v, stance):  # pragma: no cover - compiled
+    n, legs = stance.shape
+    lean, rate = np.empty(n), np.empty(n)
+    for i in range(n):
+        flight = True
+        for k in range(legs):
+            flight = flight and not stance[i, k]
+        count = 0.0
+        # The position sums start as a float loop sums (-0.0), the velocity's as
+        # ndarray.mean(axis=0) does (+0.0); a foot off the support adds -0.0, no change.
+        sy, sz, vy, vz = -0.0, -0.0, 0.0, 0.0
+        for k in range(legs):
+            on = stance[i, k] or flight
+            count += 1.0 if on else 0.0
+            sy += feet[i, k, 1] if on else -0.0
+            sz += feet[i, k, 2] if on else -0.0
+            vy += feet_v[i, k, 1] if on else -0.0
+            vz += feet_v[i, k, 2] if on else -0.0
+        dy, dz = com[i, 1] - sy / count, com[i, 2] - sz / count
+        lean[i] = _lean_of(dy, dz)
+        rate[i] = _lean_rate_of(dy, dz, com_v[i, 1] - vy / count, com_v[i, 2] - vz / count)
+    return lean, rate
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from husky_gym.compiled import kernel, maximum
 from husky_gym.robot.params import GRAVITY_MPS2, ServoParams, ThrusterParams
 
 
@@ -33,15 +34,31 @@ def servo_power(torque_nm: np.ndarray, velocity_rad_s: np.ndarray,
     ``supply_voltage_v``, A. Every parameter is assumed (``ServoParams``): a ranking and an
     order of magnitude, not a measurement.
     """
-    current = np.abs(torque_nm) / servo.torque_constant_nm_per_a
-    per_servo = (current * current * servo.winding_resistance_ohm
-                 + np.maximum(torque_nm * velocity_rad_s, 0.0))
-    # The idle draw, then each servo's column in order (running sums): the same bits for any N.
-    terms = np.empty((*per_servo.shape[:-1], per_servo.shape[-1] + 1))
-    terms[..., 0] = servo.supply_voltage_v * servo.idle_current_a * per_servo.shape[-1]
-    terms[..., 1:] = per_servo
-    power = np.add.accumulate(terms, axis=-1)[..., -1].copy()
+    torque = np.asarray(torque_nm, dtype=np.float64)
+    joints = torque.shape[-1]
+    power = _servo_power_rows(torque.reshape(-1, joints),
+                              np.asarray(velocity_rad_s, dtype=np.float64).reshape(-1, joints),
+                              float(servo.torque_constant_nm_per_a),
+                              float(servo.winding_resistance_ohm),
+                              float(servo.supply_voltage_v * servo.idle_current_a * joints))
+    power = power.reshape(torque.shape[:-1])
     return power, power / servo.supply_voltage_v
+
+
+@kernel
+def _servo_power_rows(torque, velocity, torque_constant, resistance,
+                      idle_w):  # pragma: no cover - compiled
+    """Each row's power: the idle draw, then each servo's copper loss plus the mechanical power
+    it delivers (none recovered), added in column order."""
+    rows, joints = torque.shape
+    power = np.empty(rows)
+    for i in range(rows):
+        p = idle_w
+        for j in range(joints):
+            current = abs(torque[i, j]) / torque_constant
+            p += current * current * resistance + maximum(torque[i, j] * velocity[i, j], 0.0)
+        power[i] = p
+    return power
 
 
 def cost_of_transport(energy_j: float, mass_kg: float, distance_m: float) -> float:

@@ -24,6 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from husky_gym.compiled import kernel, maximum, minimum
+
 
 def _finite_array(parameter: str, value: object) -> np.ndarray:
     try:
@@ -68,12 +70,51 @@ def _friction(mu: object, shape: tuple[int, ...]) -> float | np.ndarray:
     return m[:, None] if per_robot else m
 
 
-def _utilisation(normal: np.ndarray, t_mag: np.ndarray, mu: float | np.ndarray,
-                 min_normal_n: float) -> tuple[np.ndarray, np.ndarray]:
-    in_contact = normal >= min_normal_n
-    # Feet out of contact divide by 1 instead of ~0; their value is then zeroed.
-    u = np.where(in_contact, t_mag / (mu * np.where(in_contact, normal, 1.0)), 0.0)
-    return in_contact, u
+@kernel
+def _utilisation(normal: float, t_mag: float, mu: float,
+                 min_normal_n: float) -> tuple[bool, float]:  # pragma: no cover - compiled
+    """(in contact, utilisation) of one foot; out of contact the utilisation is 0."""
+    touching = normal >= min_normal_n
+    return touching, (t_mag / (mu * normal) if touching else 0.0)
+
+
+@kernel
+def _slip(vx: float, vy: float, touching: bool) -> float:  # pragma: no cover - compiled
+    """Horizontal speed of one foot in contact, 0 in the air."""
+    return np.hypot(vx, vy) if touching else 0.0
+
+
+@kernel
+def _utilisation_rows(normal, t_mag, mu, min_normal_n):  # pragma: no cover - compiled
+    rows, feet = normal.shape
+    u = np.empty((rows, feet))
+    for i in range(rows):
+        for k in range(feet):
+            u[i, k] = _utilisation(normal[i, k], t_mag[i, k], _mu_of(mu, i, k), min_normal_n)[1]
+    return u
+
+
+@kernel
+def _slip_rows(v, in_contact):  # pragma: no cover - compiled
+    rows, feet = in_contact.shape
+    slip = np.empty((rows, feet))
+    for i in range(rows):
+        for k in range(feet):
+            slip[i, k] = _slip(v[i, k, 0], v[i, k, 1], in_contact[i, k])
+    return slip
+
+
+def _mu_rows(mu: float | np.ndarray) -> np.ndarray:
+    """mu (a number, or an array that broadcasts against the per-foot arrays) as a 2-d array
+    whose axes of length 1 broadcast against (rows, feet) in the kernels (``_mu_of``)."""
+    m = np.asarray(mu, dtype=np.float64)
+    return m.reshape(1, 1) if m.ndim == 0 else m.reshape(-1, m.shape[-1])
+
+
+@kernel
+def _mu_of(mu, i, k):  # pragma: no cover - compiled
+    """Entry (i, k) of a (rows, feet) array broadcast from ``_mu_rows``."""
+    return mu[i if mu.shape[0] > 1 else 0, k if mu.shape[1] > 1 else 0]
 
 
 def cone_utilisation(
@@ -95,8 +136,10 @@ def cone_utilisation(
     if not (math.isfinite(min_normal_n) and min_normal_n > 0):
         raise ValueError(f"min_normal_n must be a finite number > 0 N, got {min_normal_n!r}")
     shape = normal.shape
-    return _utilisation(normal, _tangential_magnitude(tangential_n, shape),
-                        _friction(mu, shape), min_normal_n)[1]
+    t_mag = _tangential_magnitude(tangential_n, shape)
+    return _utilisation_rows(normal.reshape(-1, shape[-1]), t_mag.reshape(-1, shape[-1]),
+                             _mu_rows(_friction(mu, shape)),
+                             float(min_normal_n)).reshape(shape)
 
 
 def foot_slip_speed(foot_velocity_world: object, in_contact: object) -> np.ndarray:
@@ -114,7 +157,9 @@ def foot_slip_speed(foot_velocity_world: object, in_contact: object) -> np.ndarr
     contact = np.asarray(in_contact)
     if contact.shape != v.shape[:-1]:
         raise ValueError(f"in_contact must have shape {v.shape[:-1]}, got shape {contact.shape}")
-    return _slip(v, contact.astype(bool))
+    feet = v.shape[-2]
+    return _slip_rows(v.reshape(-1, feet, 3),
+                      contact.astype(bool).reshape(-1, feet)).reshape(contact.shape)
 
 
 def _velocities(foot_velocity_world: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -123,10 +168,6 @@ def _velocities(foot_velocity_world: object, shape: tuple[int, ...]) -> np.ndarr
         raise ValueError(f"foot_velocity_world must have shape {(*shape, 3)}, "
                          f"got shape {v.shape}")
     return v
-
-
-def _slip(v: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
-    return np.where(in_contact, np.hypot(v[..., 0], v[..., 1]), 0.0)
 
 
 @dataclass(frozen=True)
@@ -218,12 +259,36 @@ def cone_metrics_of_magnitudes(normal_n: np.ndarray, tangential_n: np.ndarray,
     """``cone_metrics`` of finite arrays: normal forces and tangential force magnitudes of one
     shape, velocities of that shape + (3,), and mu a number or an array that broadcasts against
     the forces ((N, 1) per robot)."""
+    shape = normal_n.shape
     p = params
-    in_contact, u = _utilisation(normal_n, tangential_n, mu, p.min_normal_n)
-    slip = _slip(foot_velocity_world, in_contact)
-    margin = p.utilisation_margin
-    # Where the ramp is -0.0 the cost is still +0.0: the slip part added is never -0.0.
-    ramp = np.minimum(np.maximum((u - margin) / (1.0 - margin), 0.0), 1.0)
-    cost = ramp + np.minimum(slip / p.slip_speed_ref_mps, 1.0)
-    violation = in_contact & ((u >= p.violation_utilisation) | (slip >= p.violation_slip_mps))
-    return ConeMetrics(in_contact, u, slip, cost, violation)
+    if len(shape) == 1:  # one robot
+        normal_n, tangential_n = normal_n[None], tangential_n[None]
+        foot_velocity_world = foot_velocity_world[None]
+    metrics = _cone_rows(normal_n, tangential_n, foot_velocity_world, _mu_rows(mu),
+                         float(p.min_normal_n), float(p.utilisation_margin),
+                         float(p.slip_speed_ref_mps), float(p.violation_utilisation),
+                         float(p.violation_slip_mps))
+    return ConeMetrics(*(metrics if len(shape) == 2 else (a[0] for a in metrics)))
+
+
+@kernel
+def _cone_rows(normal, tangential, velocity, mu, min_normal, margin, slip_ref, violation_u,
+               violation_slip):  # pragma: no cover - compiled
+    """The metrics of (rows, feet) arrays, foot by foot (the formulas of ``cone_metrics``)."""
+    rows, feet = normal.shape
+    in_contact = np.empty((rows, feet), np.bool_)
+    utilisation, slip, cost = np.empty((rows, feet)), np.empty((rows, feet)), np.empty((rows, feet))
+    violation = np.empty((rows, feet), np.bool_)
+    for i in range(rows):
+        for k in range(feet):
+            touching, u = _utilisation(normal[i, k], tangential[i, k], _mu_of(mu, i, k),
+                                       min_normal)
+            s = _slip(velocity[i, k, 0], velocity[i, k, 1], touching)
+            # Where the ramp is -0.0 the cost is still +0.0: the slip part added is never -0.0.
+            ramp = minimum(maximum((u - margin) / (1.0 - margin), 0.0), 1.0)
+            in_contact[i, k] = touching
+            utilisation[i, k] = u
+            slip[i, k] = s
+            cost[i, k] = ramp + minimum(s / slip_ref, 1.0)
+            violation[i, k] = touching and (u >= violation_u or s >= violation_slip)
+    return in_contact, utilisation, slip, cost, violation

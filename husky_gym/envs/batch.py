@@ -281,15 +281,16 @@ class HuskyBatch:
         residual = None
         if cfg.uses_residual:
             residual = (applied[:, cfg.residual_slice] * self._residual_scale).reshape(-1, 4, 3)
+        # The pipeline's inputs need no checks: clipped actions, the last finite measurement.
         path = self.measured.path
         if self.captures:
             s = self.measured.sim
             capture = CAPTURE_FRACTION * capture_offset(s.com_velocity[:, 1],
                                                         s.com_position[:, 2] - self._support_z)
-            targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate,
-                                         s.trunk_rpy[:, 0], self._reach, capture)
+            targets = self.pipeline._step(residual, path[:, 0], path[:, 1], st.gait_rate,
+                                          s.trunk_rpy[:, 0], self._reach, capture)
         else:
-            targets = self.pipeline.step(residual, path[:, 0], path[:, 1], st.gait_rate)
+            targets = self.pipeline._step(residual, path[:, 0], path[:, 1], st.gait_rate)
         self.sim.set_controls(targets, thrust, self._disturbances())
         self.sim.step(cfg.frame_skip)
 

@@ -93,12 +93,12 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
     cone = cone_metrics_of_magnitudes(reading.foot_normal, reading.foot_tangential,
                                       reading.foot_velocities, mu[:, None], cone_params)
     roll_error, roll_error_rate = support_lean_of_motion(
-        np.stack([reading.com_position, reading.com_velocity], axis=1),
-        np.stack([reading.foot_positions, reading.foot_velocities], axis=1), stance)
+        reading.com_position, reading.com_velocity, reading.foot_positions,
+        reading.foot_velocities, stance)
+    path = np.zeros((len(mu), 2))
     if on_path:
-        path = np.stack([reading.trunk_position[:, 1], reading.trunk_rpy[:, 2]], axis=1)
-    else:
-        path = np.zeros((reading.trunk_position.shape[0], 2))
+        path[:, 0] = reading.trunk_position[:, 1]
+        path[:, 1] = reading.trunk_rpy[:, 2]
     power, current = servo_power(reading.joint_torques, reading.joint_velocities, servo)
     return Measurement(sim=reading, cone=cone, roll_error=roll_error,
                        roll_error_rate=roll_error_rate, path=path, gait_phase=gait_phase,

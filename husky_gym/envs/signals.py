@@ -6,10 +6,12 @@ array has the leading axis N; a single env reads row 0.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
+from husky_gym.compiled import kernel
 from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement
@@ -23,12 +25,6 @@ REWARD_KEYS = tuple(f"reward_{name}" for name in REWARD_TERMS)
 FAILURE_NAMES = np.array((None, *FAILURES), dtype=object)
 DIVERGED = 1 + FAILURES.index("physics_diverged")
 BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
-
-
-def _row_sum(x: np.ndarray) -> np.ndarray:
-    """Sum over the last axis, added column by column (the same bits for any batch size): the
-    last of the running sums, which add one column at a time in order."""
-    return np.add.accumulate(x, axis=-1)[..., -1].copy()
 
 
 def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
@@ -56,49 +52,103 @@ def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
                  speed_command: np.ndarray) -> dict[str, np.ndarray]:
     """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS;
     ``speed_command`` (N,) m/s (unused without a command)."""
-    roll = m.sim.trunk_rpy[:, 0]
-    if cfg.has_speed_command:
-        error = (x_velocity - speed_command) / cfg.tracking_sigma
-        tracking = cfg.tracking_reward_weight * np.exp(-error * error)
-    else:
-        tracking = np.zeros(m.n)
-    return {
-        "forward": cfg.forward_reward_weight * x_velocity,
-        "alive": np.full(m.n, cfg.healthy_reward),
-        "roll": -cfg.roll_cost_weight * roll ** 2,
-        "cone": -cfg.cone_cost_weight * _row_sum(m.cone.cost),
-        "thrust": -cfg.thrust_cost_weight * _row_sum(m.thrust_fraction ** 2),
-        "action_rate": -cfg.action_rate_cost_weight * _row_sum((action - previous_action) ** 2),
-        "tracking": tracking,
-    }
+    rows = _reward_rows(x_velocity, m.sim.trunk_rpy[:, 0], m.cone.cost, m.thrust_fraction,
+                        action, previous_action, speed_command, cfg.has_speed_command,
+                        cfg.forward_reward_weight, cfg.healthy_reward, cfg.roll_cost_weight,
+                        cfg.cone_cost_weight, cfg.thrust_cost_weight,
+                        cfg.action_rate_cost_weight, cfg.tracking_reward_weight,
+                        cfg.tracking_sigma)
+    return dict(zip(REWARD_TERMS, rows))
+
+
+@kernel
+def _row_sum(x, i):  # pragma: no cover - compiled
+    """Row i of x summed from its first column on, in column order."""
+    total = x[i, 0]
+    for j in range(1, x.shape[1]):
+        total += x[i, j]
+    return total
+
+
+@kernel
+def _reward_rows(x_velocity, roll, cone_cost, thrust_fraction, action, previous_action,
+                 speed_command, has_command, forward_weight, healthy, roll_weight, cone_weight,
+                 thrust_weight, action_rate_weight, tracking_weight,
+                 tracking_sigma):  # pragma: no cover - compiled
+    """(len(REWARD_TERMS), N): each term of each robot, in REWARD_TERMS order."""
+    n = x_velocity.shape[0]
+    out = np.empty((7, n))
+    for i in range(n):
+        # Sums from the first column on, in column order.
+        thrust = thrust_fraction[i, 0] * thrust_fraction[i, 0]
+        for j in range(1, thrust_fraction.shape[1]):
+            thrust += thrust_fraction[i, j] * thrust_fraction[i, j]
+        d = action[i, 0] - previous_action[i, 0]
+        rate = d * d
+        for j in range(1, action.shape[1]):
+            d = action[i, j] - previous_action[i, j]
+            rate += d * d
+        out[0, i] = forward_weight * x_velocity[i]
+        out[1, i] = healthy
+        out[2, i] = -roll_weight * (roll[i] * roll[i])
+        out[3, i] = -cone_weight * _row_sum(cone_cost, i)
+        out[4, i] = -thrust_weight * thrust
+        out[5, i] = -action_rate_weight * rate
+        if has_command:
+            error = (x_velocity[i] - speed_command[i]) / tracking_sigma
+            out[6, i] = tracking_weight * math.exp(-error * error)
+        else:
+            out[6, i] = 0.0
+    return out
 
 
 def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
     """The sum of the terms in REWARD_TERMS order (the order info reports them in)."""
-    reward = terms[REWARD_TERMS[0]].copy()
-    for name in REWARD_TERMS[1:]:
-        reward += terms[name]
+    return _total(tuple(np.ascontiguousarray(terms[name], dtype=np.float64)
+                        for name in REWARD_TERMS))
+
+
+@kernel
+def _total(terms):  # pragma: no cover - compiled
+    reward = terms[0].copy()
+    for k in range(1, len(terms)):
+        for i in range(reward.shape[0]):
+            reward[i] += terms[k][i]
     return reward
-
-
-# The codes failure_codes checks, in FAILURES order after physics_diverged (which the step
-# sets itself).
-_CHECKED_CODES = tuple(1 + FAILURES.index(name) for name in
-                       ("trunk_low", "trunk_high", "trunk_contact", "roll_limit", "left_beam"))
 
 
 def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
                   max_trunk_z_m: float, on_path: bool) -> np.ndarray:
     """(N,) failure code of each robot's state (0: none), first match in FAILURES order."""
-    z = m.sim.trunk_position[:, 2]
-    checks = [z < support_height_m + cfg.min_trunk_clearance, z > max_trunk_z_m,
-              m.sim.trunk_contact, np.abs(m.sim.trunk_rpy[:, 0]) > cfg.max_roll]
-    if on_path:
-        checks.append(m.sim.foot_positions[:, :, 2].min(axis=1) < support_height_m - BEAM_DROP_M)
-    # The first match wins: the checks applied from the last one back.
-    codes = np.zeros(len(z), dtype=int)
-    for check, code in zip(checks[::-1], _CHECKED_CODES[len(checks) - 1::-1]):
-        codes[check] = code
+    return _failure_rows(m.sim.trunk_position[:, 2], m.sim.trunk_contact, m.sim.trunk_rpy[:, 0],
+                         m.sim.foot_positions[:, :, 2], support_height_m + cfg.min_trunk_clearance,
+                         max_trunk_z_m, cfg.max_roll, on_path, support_height_m - BEAM_DROP_M)
+
+
+_LOW, _HIGH, _CONTACT, _ROLL, _LEFT = (1 + FAILURES.index(name) for name in
+                                       ("trunk_low", "trunk_high", "trunk_contact",
+                                        "roll_limit", "left_beam"))
+
+
+@kernel
+def _failure_rows(z, trunk_contact, roll, foot_z, min_z, max_z, max_roll, on_path,
+                  min_foot_z):  # pragma: no cover - compiled
+    n = z.shape[0]
+    codes = np.zeros(n, np.int64)
+    for i in range(n):
+        lowest = foot_z[i, 0]
+        for k in range(1, foot_z.shape[1]):
+            lowest = min(lowest, foot_z[i, k])
+        if z[i] < min_z:
+            codes[i] = _LOW
+        elif z[i] > max_z:
+            codes[i] = _HIGH
+        elif trunk_contact[i]:
+            codes[i] = _CONTACT
+        elif abs(roll[i]) > max_roll:
+            codes[i] = _ROLL
+        elif on_path and lowest < min_foot_z:
+            codes[i] = _LEFT
     return codes
 
 
@@ -111,7 +161,7 @@ def info(m: Measurement, terms: dict[str, np.ndarray] | None, x_velocity: np.nda
                            for key, name in zip(REWARD_KEYS, REWARD_TERMS)}
     s = m.sim
     out.update(
-        cost=_row_sum(m.cone.violation.astype(np.float64)),
+        cost=m.cone.violation.sum(axis=1, dtype=np.float64),
         x_position=s.trunk_position[:, 0].copy(),
         y_position=s.trunk_position[:, 1].copy(),
         x_velocity=x_velocity,

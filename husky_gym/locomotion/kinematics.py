@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.robot.names import JOINT_KINDS
 from husky_gym.robot.params import LegParams
 
@@ -118,6 +119,59 @@ def _as_batch(value: ArrayLike, name: str) -> tuple[FloatArray, float]:
     if not math.isfinite(peak):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr, peak
+
+
+@kernel
+def _planar(a: float, b: float, d2: float, l1: float, l2: float, sum_sq: float,
+            inv_2l1l2: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(hs, knee) of one planar target; see ``LegKinematics._planar_ik``."""
+    cos_k = (d2 - sum_sq) * inv_2l1l2
+    c = minimum(maximum(cos_k, -1.0), 1.0)
+    knee = math.acos(c) + (c - cos_k)
+    big_a = l1 + l2 * c
+    big_b = l2 * math.sqrt(1.0 - c * c)
+    # (a + ib) = e^{i hs} (A + iB): one atan2 of (a + ib)(A - iB) gives hs in (-pi, pi].
+    return math.atan2(b * big_a - a * big_b, a * big_a + b * big_b), knee
+
+
+@kernel
+def _planar_rows(a, b, d2, l1, l2, sum_sq, inv_2l1l2):  # pragma: no cover - compiled
+    hs, knee = np.empty(a.shape[0]), np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        hs[i], knee[i] = _planar(a[i], b[i], d2[i], l1, l2, sum_sq, inv_2l1l2)
+    return hs, knee
+
+
+@kernel
+def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, lower,
+                  upper):  # pragma: no cover - compiled
+    """Clipped joints (m, 3) and reachability (m,) of targets p (m, 3), target by target."""
+    m = p.shape[0]
+    q, ok = np.empty((m, 3)), np.empty(m, np.bool_)
+    raw = np.empty(3)
+    for i in range(m):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        if hf_mid == 0.0:
+            u, v = -z, y
+        else:
+            u, v = y * sin_hf_mid - z * cos_hf_mid, y * cos_hf_mid + z * sin_hf_mid
+        # (u, v) is the target's (depth, lateral) pair seen from the hf range centre. Flipping
+        # both keeps the plane angle within +-pi/2 of the centre, the only half that can hold
+        # an in-range hf; the in-plane depth then changes sign (foot above the hip there).
+        sgn = math.copysign(1.0, u)
+        r = np.hypot(y, z)
+        raw[0] = math.atan2(v * sgn, u * sgn)
+        if hf_mid != 0.0:
+            raw[0] += hf_mid
+        raw[1], raw[2] = _planar(r * sgn, -x, x * x + r * r, l1, l2, sum_sq, inv_2l1l2)
+        # Reachable iff the unclipped solution is in range; the deviation is summed over the
+        # three joints in order.
+        dev = 0.0
+        for j in range(3):
+            q[i, j] = minimum(maximum(raw[j], lower[j]), upper[j])
+            dev = dev + abs(raw[j] - q[i, j]) if j else abs(raw[j] - q[i, j])
+        ok[i] = dev <= _ANGLE_TOL
+    return q, ok
 
 
 @dataclass(frozen=True, eq=False)
@@ -370,15 +424,10 @@ class LegKinematics:
         returned angles alone tells whether the target is reachable. hs is the exact value for
         the in-domain part of that knee.
         """
-        cos_k = (d2 - self._sum_sq) * self._inv_2l1l2
-        c = np.minimum(np.maximum(cos_k, -1.0), 1.0)
-        knee = np.arccos(c)
-        knee += c - cos_k
-        big_a = self._l1 + self._l2 * c
-        big_b = self._l2 * np.sqrt(1.0 - c * c)
-        # (a + ib) = e^{i hs} (A + iB): one atan2 of (a + ib)(A - iB) gives hs in (-pi, pi].
-        hs = np.arctan2(b * big_a - a * big_b, a * big_a + b * big_b)
-        return hs, knee
+        a, b, d2 = np.broadcast_arrays(a, b, d2)
+        hs, knee = _planar_rows(a.ravel(), b.ravel(), d2.ravel(), self._l1, self._l2,
+                                self._sum_sq, self._inv_2l1l2)
+        return hs.reshape(a.shape), knee.reshape(a.shape)
 
     def _clip(self, q: FloatArray) -> FloatArray:
         return np.minimum(np.maximum(q, self.joint_lower), self.joint_upper)
@@ -421,28 +470,11 @@ class LegKinematics:
         return self._inverse(pa)
 
     def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
-        x, y, z = pa[..., 0], pa[..., 1], pa[..., 2]
-        if self._hf_mid == 0.0:
-            u, v = -z, y
-        else:
-            cm, sm = self._cos_hf_mid, self._sin_hf_mid
-            u, v = y * sm - z * cm, y * cm + z * sm
-        # (u, v) is the target's (depth, lateral) pair seen from the hf range centre. Flipping
-        # both keeps the plane angle within +-pi/2 of the centre, the only half that can hold an
-        # in-range hf; the in-plane depth then changes sign (foot above the hip in that plane).
-        sgn = np.copysign(1.0, u)
-        r = np.hypot(y, z)
-        q_raw = np.empty_like(pa)
-        np.arctan2(v * sgn, u * sgn, out=q_raw[..., 0])
-        if self._hf_mid != 0.0:
-            q_raw[..., 0] += self._hf_mid
-        q_raw[..., 1], q_raw[..., 2] = self._planar_ik(r * sgn, -x, x * x + r * r)
-        q = self._clip(q_raw)
-        # Reachable iff the unclipped solution is in range. The deviation is summed over the three
-        # joints in a fixed order, elementwise, so a target's flag does not depend on the batch.
-        # asarray: a single (3,) target gives a numpy scalar, and ok must stay assignable.
-        dev = np.abs(q_raw - q)
-        ok = np.asarray(dev[..., 0] + dev[..., 1] + dev[..., 2] <= _ANGLE_TOL)
+        """``inverse`` of trusted targets: finite, (..., 3), no coordinate beyond 1e100 m."""
+        q, ok = _inverse_rows(pa.reshape(-1, 3), self._l1, self._l2, self._sum_sq,
+                              self._inv_2l1l2, self._hf_mid, self._cos_hf_mid, self._sin_hf_mid,
+                              self.joint_lower, self.joint_upper)
+        q, ok = q.reshape(pa.shape), ok.reshape(pa.shape[:-1])
         if not ok.all():
             bad = ~ok
             q[bad], ok[bad] = self._project(pa[bad])

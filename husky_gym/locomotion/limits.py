@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.locomotion.kinematics import DEFAULT_JOINT_LOWER, DEFAULT_JOINT_UPPER
 from husky_gym.robot.params import ServoParams
 
@@ -327,8 +328,17 @@ class RateLimiter:
 
     def _limit(self, q_target: FloatArray) -> FloatArray:
         """The limit for a trusted target (finite, of the joint shape, after a reset)."""
-        prev, step = self._prev, self._step
-        cmd = np.minimum(np.maximum(q_target, prev - step), prev + step)  # type: ignore[operator]
-        np.minimum(np.maximum(cmd, self._lo_b, out=cmd), self._hi_b, out=cmd)
+        cmd = _limit_values(q_target.ravel(), self._prev.ravel(), self._step.ravel(),
+                            self._lo_b.ravel(), self._hi_b.ravel()).reshape(self._prev.shape)
         self._prev = cmd
         return cmd.copy()
+
+
+@kernel
+def _limit_values(target, prev, step, lower, upper):  # pragma: no cover - compiled
+    """Each value moved at most ``step`` from ``prev`` towards ``target``, then saturated."""
+    cmd = np.empty(target.shape[0])
+    for i in range(target.shape[0]):
+        c = minimum(maximum(target[i], prev[i] - step[i]), prev[i] + step[i])
+        cmd[i] = minimum(maximum(c, lower[i]), upper[i])
+    return cmd

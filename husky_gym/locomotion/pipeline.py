@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
@@ -54,9 +55,50 @@ def capture_offset(velocity_mps: FloatArray, height_m: FloatArray) -> FloatArray
     return velocity_mps * np.sqrt(np.maximum(height_m, 0.05) / GRAVITY_MPS2)
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    """Quintic 0 -> 1 on [0, 1] with zero slope and curvature at both ends."""
-    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+@kernel
+def _smoothstep(x: float) -> float:  # pragma: no cover - compiled
+    """Quintic 0 -> 1 on [0, 1] with zero slope and curvature at both ends (libm's x^3, as
+    numpy's power computes it)."""
+    return math.pow(x, 3.0) * (10.0 - 15.0 * x + 6.0 * x * x)
+
+
+@kernel
+def _placement_rows(heading, heading_rad, smoothing, stance, was_stance, offset, lift_offset,
+                    phase, block, s, lift_phase, swing_width, gain, heading_x, lateral, capture,
+                    reach, roll, depth, landing_x):  # pragma: no cover - compiled
+    """``PathPlacement.update`` robot by robot: the new heading filter, lift-off offsets and
+    offsets (new arrays). ``capture`` and ``reach`` (with ``roll``) are empty when not used."""
+    n, legs = offset.shape
+    heading_out = np.empty(n)
+    lift_out, offset_out = np.empty((n, legs)), np.empty((n, legs))
+    for i in range(n):
+        h = heading[i] + (heading_rad[i] - heading[i]) * smoothing
+        heading_out[i] = h
+        # libm's tan and sin per robot.
+        tan_heading = math.tan(h)
+        if reach.shape[0]:
+            sin_heading, sin_roll = math.sin(heading_rad[i]), math.sin(roll[i])
+        for k in range(legs):
+            swinging = not stance[i, k]
+            lift = offset[i, k] if (was_stance[i, k] and swinging) else lift_offset[i, k]
+            lift_out[i, k] = lift
+            if not swinging:  # feet on the ground keep their offsets
+                offset_out[i, k] = offset[i, k]
+                continue
+            if block[i] < 0:  # in the half steps each swing lasts the whole half step
+                progress = s[i]
+            else:
+                since_lift = (phase[i] - lift_phase[k]) % 1.0
+                progress = minimum(maximum(since_lift / swing_width, 0.0), 1.0)
+            target = -gain * lateral[i] + heading_x[k] * tan_heading
+            if capture.shape[0]:
+                target = target + capture[i]
+            if reach.shape[0]:
+                # Where the foot lands with no offset, world y.
+                landing = (lateral[i] + depth * sin_roll) + landing_x[k] * sin_heading
+                target = minimum(maximum(target, -reach[i] - landing), reach[i] - landing)
+            offset_out[i, k] = lift + (target - lift) * _smoothstep(progress)
+    return heading_out, lift_out, offset_out
 
 
 class PathPlacement:
@@ -139,32 +181,15 @@ class PathPlacement:
             np.copyto(self.heading, heading_rad, where=~self.heading_set)
             self.heading_set[:] = True
             self._fresh = False
-        self.heading = self.heading + (heading_rad - self.heading) * self._smoothing
-        stance = timing.stance
-        swinging = ~stance
-        self.lift_offset = np.where(self.was_stance & swinging, self.offset, self.lift_offset)
-        self.was_stance = stance.copy()
-        since_lift = (timing.phase[:, None] - self._lift_phase) % 1.0
-        progress = np.minimum(np.maximum(since_lift / self._swing_width, 0.0), 1.0)
-        # In the half steps each swing lasts the whole half step.
-        progress = np.where((timing.block < 0)[:, None], timing.s[:, None], progress)
-        # libm's tan per robot: numpy's vectorised tan can differ from it in the last bit.
-        tan_heading = np.fromiter(map(math.tan, self.heading.tolist()), np.float64, self.n)
-        target = (-self.gain * lateral_offset_m)[:, None] + self._heading_x * tan_heading[:, None]
-        if capture_m is not None:
-            target = target + capture_m[:, None]
-        if reach_m is not None:
-            # Where each foot lands with no offset, world y: libm's sin per robot, as above.
-            sin_heading = np.fromiter(map(math.sin, heading_rad.tolist()), np.float64, self.n)
-            sin_roll = np.fromiter(map(math.sin, roll_rad.tolist()), np.float64, self.n)
-            landing = ((lateral_offset_m + self.depth_m * sin_roll)[:, None]
-                       + self.landing_x * sin_heading[:, None])
-            reach = reach_m[:, None]
-            target = np.minimum(np.maximum(target, -reach - landing), reach - landing)
-        lift = self.lift_offset
-        swung = lift + (target - lift) * _smoothstep(progress)
-        # Feet on the ground keep their offsets (all four once the schedule is done).
-        self.offset = np.where(swinging, swung, self.offset)
+        timing_stance = timing.stance
+        none = np.empty(0)
+        self.heading, self.lift_offset, self.offset = _placement_rows(
+            self.heading, heading_rad, self._smoothing, timing_stance, self.was_stance,
+            self.offset, self.lift_offset, timing.phase, timing.block, timing.s,
+            self._lift_phase, self._swing_width, self.gain, self._heading_x, lateral_offset_m,
+            none if capture_m is None else capture_m, none if reach_m is None else reach_m,
+            none if roll_rad is None else roll_rad, self.depth_m, self.landing_x)
+        self.was_stance = timing_stance.copy()
         return self.offset.copy()
 
 
@@ -290,7 +315,7 @@ class LegPipeline:
         if residual is not None:
             targets += residual
         self.foot_targets = targets
-        q, self.reachable = self.kinematics.inverse(targets)
+        q, self.reachable = self.kinematics._inverse(targets)
         self.command = self.limiter._limit(q).reshape(self.n, 12)
         return self.command.copy()
 

@@ -35,6 +35,7 @@ both ends), so no foot slides sideways while it is on the ground.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from math import isfinite
 from typing import Any, NamedTuple
@@ -42,6 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.locomotion import bezier
 from husky_gym.locomotion.gaits import (
     DEFAULT_DEGREE,
@@ -176,6 +178,66 @@ def _half_step_points(
     pts[:, 2] += (lifted * lift_m)[:, None] * bump
     pts[:, 1] += (lifted * OUTWARD_Y * swing_out_m)[:, None] * bump
     return pts, ~lifted
+
+
+@kernel
+def _after(starts, value: float) -> int:  # pragma: no cover - compiled
+    """How many of the sorted ``starts`` are <= value (``searchsorted(value, "right")``)."""
+    count = 0
+    while count < starts.shape[0] and starts[count] <= value:
+        count += 1
+    return count
+
+
+@kernel
+def _locate_rows(t, half, period, repeats, k, walk_s, part_starts, later_block_starts,
+                 block_starts, durations, part_piece, part_segment,
+                 width):  # pragma: no cover - compiled
+    """``GaitScheduler._locate`` robot by robot."""
+    n = t.shape[0]
+    piece, segment = np.empty(n, np.intp), np.empty(n, np.intp)
+    block, s, phase = np.empty(n, np.intp), np.empty(n), np.empty(n)
+    powers = np.empty((n, width))
+    for i in range(n):
+        tau = t[i] - half
+        # 0 start half step, 1 gait, 2 end half step, 3 done.
+        part = _after(part_starts, t[i])
+        if part == 1:
+            cycle = minimum(tau // period, repeats - 1.0)
+            local = tau - cycle * period
+            # The last block starting at or before local (block 0 for local < 0).
+            b = _after(later_block_starts, local)
+            block[i], piece[i] = b, b + 1
+            segment[i] = int(cycle) * k + b + 1
+            s[i] = minimum(maximum((local - block_starts[b]) / durations[b], 0.0), 1.0)
+        else:
+            block[i], piece[i], segment[i] = -1, part_piece[part], part_segment[part]
+            s[i] = 1.0 if part == 3 else (t[i] if part == 0 else tau - walk_s) / half
+        ph = tau / period % 1.0
+        phase[i] = 0.0 if ph >= 1.0 else ph  # x % 1.0 rounds to 1.0 for tiny negative x
+        powers[i, 0] = 1.0
+        for j in range(1, width):
+            powers[i, j] = powers[i, j - 1] * s[i]
+    return piece, segment, block, s, phase, powers
+
+
+@kernel
+def _shift_off_line(targets, t, done, on_line_starts, ramp_start, ramp_length,
+                    line_shift):  # pragma: no cover - compiled
+    """Add to the targets' y (N, legs, 3) the rest-y shift of the robots whose feet are not all
+    on the centre line at t (and not done): ``line_shift`` times the weight 1 - (ramp onto the
+    line) + (ramp off it), each ramp the quintic of ``_line_blend`` (libm's x^3)."""
+    legs = line_shift.shape[0]
+    for i in range(t.shape[0]):
+        if _after(on_line_starts, t[i]) == 1 or done[i]:
+            continue
+        for k in range(legs):
+            weight = 1.0
+            for r in (k, k + legs):
+                x = minimum(maximum((t[i] - ramp_start[r]) / ramp_length[r], 0.0), 1.0)
+                ramp = math.pow(x, 3.0) * (10.0 - 15.0 * x + 6.0 * x * x)
+                weight = weight - ramp if r == k else weight + ramp
+            targets[i, k, 1] += line_shift[k] * weight
 
 
 class GaitScheduler:
@@ -443,13 +505,6 @@ class GaitScheduler:
         rate = -d_on / (w[:, 1] - w[:, 0]) + d_off / (w[:, 3] - w[:, 2])
         return weight, rate
 
-    def _line_weight(self, t: ArrayLike) -> FloatArray:
-        """``_line_blend(t)[0]`` alone, both ramps in one array: what a tick's targets need."""
-        t = np.asarray(t, dtype=np.float64)[..., None]
-        x = np.minimum(np.maximum((t - self._ramp_start) / self._ramp_length, 0.0), 1.0)
-        ramp = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
-        return 1.0 - ramp[..., :N_LEGS] + ramp[..., N_LEGS:]
-
     def _off_line(self, t: FloatArray, done: BoolArray) -> BoolArray | None:
         """(N,) robots whose feet are not all on the centre line (and not done) at t, or None
         when there are none."""
@@ -537,43 +592,14 @@ class GaitScheduler:
         return arr, False
 
     def _locate(self, t: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray,
-                                              FloatArray]:
-        """(piece, segment, block, s, t - half_step_s), each (N,), at times t (N,) >= 0 [s].
-
-        piece indexes the coefficient tables. The arithmetic per robot is that of a scalar
-        schedule (time within the pass, then within the block), so a robot's result does not
-        depend on the others.
-        """
-        tau = t - self._half
-        # 0 start half step, 1 gait, 2 end half step, 3 done.
-        part = self._part_starts.searchsorted(t, "right")
-        # Outside the gait (negative cycles, say) the values below are replaced at the end.
-        cycle = np.floor_divide(tau, self._period)
-        np.minimum(cycle, self._repeats - 1, out=cycle)
-        local = tau - cycle * self._period
-        # The last block starting at or before local (block 0 for local < 0).
-        block = self._later_block_starts.searchsorted(local, "right")
-        s = (local - self._block_starts.take(block)) / self._durations.take(block)
-        np.minimum(np.maximum(s, 0.0, out=s), 1.0, out=s)
-        piece = block + 1
-        segment = cycle.astype(np.intp)
-        segment *= self._k
-        segment += piece
-        walking = part == 1
-        if walking.all():
-            return piece, segment, block, s, tau
-        s = np.where(walking, s, np.where(part == 0, t, tau - self._walk_s) / self._half)
-        s[part == 3] = 1.0
-        piece = np.where(walking, piece, self._part_piece.take(part))
-        segment = np.where(walking, segment, self._part_segment.take(part))
-        return piece, segment, np.where(walking, block, -1), s, tau
-
-    def _powers(self, s: FloatArray) -> FloatArray:
-        """(N, width) powers s^0 .. s^(width-1), each the product of the one before and s."""
-        pw = np.empty((s.shape[0], self._width))
-        pw[:, 0] = 1.0
-        pw[:, 1:] = s[:, None]
-        return np.multiply.accumulate(pw, axis=1, out=pw)
+                                              FloatArray, FloatArray]:
+        """(piece, segment, block, s, phase, powers) at times t (N,) >= 0 [s]: piece indexes
+        the coefficient tables, block is -1 in the half steps, phase is in [0, 1) and powers
+        (N, width) are s^0 .. s^(width-1). The arithmetic per robot is that of a scalar
+        schedule (time within the pass, then within the block)."""
+        return _locate_rows(t, self._half, self._period, self._repeats, self._k, self._walk_s,
+                            self._part_starts, self._later_block_starts, self._block_starts,
+                            self._durations, self._part_piece, self._part_segment, self._width)
 
     @staticmethod
     def _polynomial(table: FloatArray, piece: IntArray, pw: FloatArray) -> FloatArray:
@@ -586,15 +612,12 @@ class GaitScheduler:
 
     def _targets(self, t: FloatArray) -> tuple[FloatArray, GaitTiming]:
         """Targets (N, 4, 3) [m] and timing of (N,) arrays at valid times t (N,) [s]."""
-        piece, segment, block, s, tau = self._locate(t)
-        targets = self._polynomial(self._pos, piece, self._powers(s))
+        piece, segment, block, s, phase, powers = self._locate(t)
+        targets = self._polynomial(self._pos, piece, powers)
         done = piece == self._k + 2
         if self._line_shift is not None:
-            off = self._off_line(t, done)
-            if off is not None:
-                targets[off, :, 1] += self._line_shift * self._line_weight(t[off])
-        phase = tau / self._period % 1.0
-        phase[phase >= 1.0] = 0.0  # x % 1.0 rounds to 1.0 for tiny negative x
+            _shift_off_line(targets, t, done, self._on_line_starts, self._ramp_start,
+                            self._ramp_length, self._line_shift)
         stance = self._contact.take(piece, axis=0)
         stance.flags.writeable = False
         return targets, GaitTiming(t.copy(), segment, block, s, phase, stance, done)
@@ -620,8 +643,8 @@ class GaitScheduler:
         (4, 3) for a number t, (N, 4, 3) for an (N,) array of times.
         """
         times, single = self._times(t)
-        piece, _, _, s, _ = self._locate(times)
-        velocities = self._polynomial(self._vel, piece, self._powers(s))
+        piece, *_, powers = self._locate(times)
+        velocities = self._polynomial(self._vel, piece, powers)
         if self._line_shift is not None:
             off = self._off_line(times, piece == self._k + 2)
             if off is not None:

@@ -10,11 +10,11 @@ per leg.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
+from husky_gym.compiled import kernel
 from husky_gym.robot import names
 
 
@@ -33,26 +33,26 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
 def rpy_rows(quat: np.ndarray) -> np.ndarray:
     """(n, 3) ``quat_to_rpy`` of each (w, x, y, z) row of quat (n, 4).
 
-    The products and sums are numpy's, which round as Python's floats do; atan2 and asin are
-    libm's scalar calls, value by value: numpy's SIMD transcendentals round differently, and a
-    batch must give each robot the bits it gets alone. The asin argument is clamped to [-1, 1]
-    as ``max(-1.0, min(1.0, s))`` clamps it (NaN becomes 1.0).
+    Compiled, row by row (``husky_gym.compiled``): libm's atan2 and asin per value, so a batch
+    gives each robot the bits it gets alone. The asin argument is clamped to [-1, 1] as
+    ``max(-1.0, min(1.0, s))`` clamps it (NaN becomes 1.0).
     """
-    w, x, y, z = quat.T
-    n = len(quat)
-    s = 2.0 * (w * y - z * x)
-    s = np.where(s < 1.0, s, 1.0)
-    s = np.where(s > -1.0, s, -1.0)
+    return _rpy_rows(quat)
+
+
+@kernel
+def _rpy_rows(quat):  # pragma: no cover - compiled
+    n = quat.shape[0]
     rpy = np.empty((n, 3))
-    rpy[:, 0] = _each(math.atan2, 2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    rpy[:, 1] = np.fromiter(map(math.asin, s.tolist()), np.float64, n)
-    rpy[:, 2] = _each(math.atan2, 2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    for i in range(n):
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        s = 2.0 * (w * y - z * x)
+        s = s if s < 1.0 else 1.0
+        s = s if s > -1.0 else -1.0
+        rpy[i, 0] = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        rpy[i, 1] = math.asin(s)
+        rpy[i, 2] = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return rpy
-
-
-def _each(f: Callable[[float, float], float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """f(a_i, b_i) for each pair of values of two (n,) arrays, as Python floats."""
-    return np.fromiter(map(f, a.tolist(), b.tolist()), np.float64, len(a))
 
 
 class HuskySim:

@@ -20,6 +20,7 @@ FR, FL, BR, BL, joints (N, 12) leg-major (HF, HS, knee per leg), thrust (N, 4). 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from husky_gym.compiled import kernel
 from husky_gym.robot import names
 from husky_gym.robot.model import CONTACT_SLOT_SIZE
 from husky_gym.sim.adapter import HuskySim, rpy_rows
@@ -124,6 +126,66 @@ _PARAMETERS = ("set_friction_scale", "set_trunk_mass_scale", "set_thrust_gain",
                "set_servo_gain_scale", "set_beam_width")
 
 
+@kernel
+def _contact_sums(sensors, start, slots, legs, geoms_per_leg, trunk_start,
+                  trunk_stop):  # pragma: no cover - compiled
+    """Per leg normal force and tangential force magnitude sums, trunk contact and the most
+    contacts any foot geom found, from the rows of sensor data: each foot geom's sensor holds
+    ``slots`` slots of CONTACT_SLOT_SIZE values (found, force in the contact frame, normal,
+    first tangent) from ``start``, geoms in leg order; the trunk's counts in
+    [trunk_start, trunk_stop)."""
+    n = sensors.shape[0]
+    normal, tangential = np.empty((n, legs)), np.empty((n, legs))
+    touches = np.empty(n, np.bool_)
+    most = 0.0
+    for i in range(n):
+        for leg in range(legs):
+            fn = fx = fy = fz = 0.0
+            for g in range(geoms_per_leg):
+                base = start + (leg * geoms_per_leg + g) * slots * CONTACT_SLOT_SIZE
+                found = sensors[i, base]
+                most = max(most, found)
+                gn = gx = gy = gz = 0.0
+                for j in range(slots):
+                    if j < found:
+                        c = base + j * CONTACT_SLOT_SIZE
+                        f1, f2 = sensors[i, c + 2], sensors[i, c + 3]
+                        n0, n1, n2 = sensors[i, c + 4], sensors[i, c + 5], sensors[i, c + 6]
+                        a0, a1, a2 = sensors[i, c + 7], sensors[i, c + 8], sensors[i, c + 9]
+                        # The second tangent is normal x first tangent, as MuJoCo builds it.
+                        gn += sensors[i, c + 1]
+                        gx += f1 * a0 + f2 * (n1 * a2 - n2 * a1)
+                        gy += f1 * a1 + f2 * (n2 * a0 - n0 * a2)
+                        gz += f1 * a2 + f2 * (n0 * a1 - n1 * a0)
+                if g == 0:
+                    fn, fx, fy, fz = gn, gx, gy, gz
+                else:
+                    fn, fx, fy, fz = fn + gn, fx + gx, fy + gy, fz + gz
+            normal[i, leg] = fn
+            tangential[i, leg] = math.sqrt(fx * fx + fy * fy + fz * fz)
+        count = 0.0
+        for k in range(trunk_start, trunk_stop):
+            count += sensors[i, k]
+        touches[i] = count > 0
+    return normal, tangential, touches, most
+
+
+@kernel
+def _diverged(state, warnings):  # pragma: no cover - compiled
+    """(n,) bool: a state row (time, qpos, qvel, act) holds a value that is not finite after
+    its time, or a warning count of the row is positive."""
+    n = state.shape[0]
+    out = np.empty(n, np.bool_)
+    for i in range(n):
+        bad = False
+        for j in range(warnings.shape[1]):
+            bad = bad or warnings[i, j] > 0
+        for j in range(1, state.shape[1]):
+            bad = bad or not math.isfinite(state[i, j])
+        out[i] = bad
+    return out
+
+
 class HuskySimBatch:
     """N Husky robots of one model: per-robot models, stepped together on ``threads`` threads.
 
@@ -204,10 +266,6 @@ class HuskySimBatch:
         self._contacts = slice(*_sensor_span(model, contacts))
         self._slots = (self._contacts.stop - self._contacts.start) // (
             len(foot_geoms) * CONTACT_SLOT_SIZE)
-        self._slot_numbers = np.arange(self._slots)
-        # Each foot geom's contact count: the first value of its first slot.
-        self._contact_counts = np.arange(self._contacts.start, self._contacts.stop,
-                                         self._slots * CONTACT_SLOT_SIZE)
         trunk = slice(*_sensor_span(model, [names.SENSOR_TRUNK_CONTACT,
                                             names.SENSOR_PROPULSION_CONTACT]))
         if trunk.stop - trunk.start != 2:
@@ -314,33 +372,16 @@ class HuskySimBatch:
     def _contact_sums(self, sensors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per leg (n, 4) normal and tangential force sums and (n,) trunk contact, from the
         contact sensors' data (n, ...): what ``HuskySim.contact_sums`` computes from the
-        contacts, in the same order (per foot geom in slot order from 0.0, as bincount adds its
-        weights in order, then over the leg's geoms)."""
-        n, slots = len(sensors), self._slots
-        found = sensors[:, self._contact_counts]  # (n, foot geoms)
-        if found.max(initial=0.0) > slots:
-            raise RuntimeError(f"a foot geom has more than the {slots} scene contacts its "
+        contacts, in the same order (per foot geom in slot order from 0.0, then over the leg's
+        geoms)."""
+        normal, tangential, touches, most = _contact_sums(
+            sensors, self._contacts.start, self._slots, len(names.LEGS), self._geoms_per_leg,
+            self._trunk_contacts.start, self._trunk_contacts.stop)
+        if most > self._slots:
+            raise RuntimeError(f"a foot geom has more than the {self._slots} scene contacts its "
                                "contact sensor holds (husky_gym.robot.model."
                                "FOOT_CONTACT_SLOTS)")
-        used = self._slot_numbers < found[..., None]
-        blk = sensors[:, self._contacts].reshape(*used.shape, CONTACT_SLOT_SIZE)
-        c = blk[used].T  # the contacts' slots, (10, contacts), in robot, geom, slot order
-        fn, f1, f2, n0, n1, n2, a0, a1, a2 = c[1:]
-        # The second tangent is normal x first tangent, as MuJoCo builds the frame.
-        b0, b1, b2 = n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0
-        key, size = np.flatnonzero(used) // slots, found.size  # robot * geoms + geom
-        sums = [np.bincount(key, w, size).astype(np.float64, copy=False)
-                .reshape(n, len(names.LEGS), self._geoms_per_leg)
-                for w in (fn, f1 * a0 + f2 * b0, f1 * a1 + f2 * b1, f1 * a2 + f2 * b2)]
-        legs = []
-        for per_geom in sums:
-            leg = per_geom[:, :, 0]
-            for g in range(1, self._geoms_per_leg):
-                leg = leg + per_geom[:, :, g]
-            legs.append(leg)
-        normal, tx, ty, tz = legs
-        touches = sensors[:, self._trunk_contacts].sum(axis=1) > 0
-        return normal, np.sqrt(tx * tx + ty * ty + tz * tz), touches
+        return normal, tangential, touches
 
     def joint_positions(self) -> np.ndarray:
         """(N, 12) joint angles now, rad."""
@@ -391,7 +432,7 @@ class HuskySimBatch:
             trunk_contact=touches,
             com_position=kinematic[:, 24:27],
             com_velocity=kinematic[:, 27:30],
-            diverged=(warnings > 0).any(axis=1) | ~np.isfinite(state[:, 1:]).all(axis=1),
+            diverged=_diverged(state, warnings),
         )
 
     # -- writes, every robot

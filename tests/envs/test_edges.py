@@ -186,10 +186,11 @@ def test_wrong_types_are_errors_naming_the_parameter(kwargs: dict, message: str)
 
 
 def test_make_without_the_mpc_base_does_not_load_the_qp_solver() -> None:
+    # scipy.sparse, not scipy: numba's import checks the version of an installed scipy.
     code = ("import sys, gymnasium as gym, husky_gym\n"
             "env = gym.make('HuskyNarrowPath-v1')\n"
             "env.reset(seed=0); env.step(env.action_space.sample())\n"
-            "print(sorted(m for m in ('osqp', 'scipy', 'daqp') if m in sys.modules))\n")
+            "print(sorted(m for m in ('osqp', 'scipy.sparse', 'daqp') if m in sys.modules))\n")
     out = _run(code, dict(os.environ))
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"

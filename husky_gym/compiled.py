@@ -1,0 +1,36 @@
+"""Compiled loops over the robots of a batch: the decorator of the step's kernels.
+
+A batch's per-step arithmetic is a few values per robot; as whole-array numpy calls it costs
+about a microsecond per call whatever N, which at one robot is most of a step. The step's
+kernels therefore loop over the robots (and their feet and joints) in code compiled by numba,
+value by value in the order of operations they define: IEEE arithmetic without contraction or
+reassociation (no ``fastmath``), libm's transcendentals, so robot k of a batch gets the bits it
+gets alone. Their interfaces stay arrays with a leading axis of N robots.
+
+``kernel`` compiles on first use and caches the machine code next to the module
+(``__pycache__``; numba falls back to a user cache directory where that is not writable), so a
+new process loads it instead of compiling. Division follows numpy (inf and NaN, no exception).
+The helpers below give numpy's ``minimum`` / ``maximum`` rules for one pair of values: NaN
+propagates from the first argument, and of two equal values (0.0 and -0.0) the first is kept.
+"""
+
+from __future__ import annotations
+
+import numba
+
+kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@kernel
+def maximum(a: float, b: float) -> float:
+    """``np.maximum(a, b)`` of two floats with b not NaN."""
+    return a if (a >= b or a != a) else b
+
+
+@kernel
+def minimum(a: float, b: float) -> float:
+    """``np.minimum(a, b)`` of two floats with b not NaN."""
+    return a if (a <= b or a != a) else b
+
+
+__all__ = ["kernel", "maximum", "minimum"]
