@@ -8,29 +8,40 @@ reassociation (no ``fastmath``), libm's transcendentals, so robot k of a batch g
 gets alone. Their interfaces stay arrays with a leading axis of N robots.
 
 ``kernel`` compiles on first use and caches the machine code next to the module
-(``__pycache__``; numba falls back to a user cache directory where that is not writable), so a
-new process loads it instead of compiling. Division follows numpy (inf and NaN, no exception).
-The helpers below give numpy's ``minimum`` / ``maximum`` rules for one pair of values: NaN
-propagates from the first argument, and of two equal values (0.0 and -0.0) the first is kept.
+(``__pycache__``; numba falls back to a user cache directory where that is not writable, and
+``NUMBA_CACHE_DIR`` names another), so a new process loads it instead of compiling; with no
+writable place at all each process compiles its own. Division follows numpy (inf and NaN, no
+exception).
+The helpers below give numpy's ``minimum`` / ``maximum`` for one pair of values as its x86
+loops compute them: NaN from either argument propagates, and of two equal values (0.0 and
+-0.0) the second is kept.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba
 
-kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+def kernel(function: Callable) -> Callable:
+    """``function`` compiled by numba in nopython mode, cached where a cache can be written."""
+    try:
+        return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+    except RuntimeError:  # numba found no writable cache location
+        return numba.njit(nogil=True, error_model="numpy")(function)
 
 
 @kernel
 def maximum(a: float, b: float) -> float:
-    """``np.maximum(a, b)`` of two floats with b not NaN."""
-    return a if (a >= b or a != a) else b
+    """``np.maximum(a, b)`` of two floats."""
+    return a if (a > b or a != a) else b
 
 
 @kernel
 def minimum(a: float, b: float) -> float:
-    """``np.minimum(a, b)`` of two floats with b not NaN."""
-    return a if (a <= b or a != a) else b
+    """``np.minimum(a, b)`` of two floats."""
+    return a if (a < b or a != a) else b
 
 
 __all__ = ["kernel", "maximum", "minimum"]
