@@ -23,6 +23,7 @@ from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
 from husky_gym.envs import signals
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
+from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.pipeline import LegPipeline, leg_kinematics
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import FootParams, RobotParams, SceneParams, ThrusterParams
@@ -339,23 +340,81 @@ def _former_planar_ik(kin, a, b, d2):
     return np.arctan2(b * big_a - a * big_b, a * big_a + b * big_b), knee
 
 
-def test_inverse_kinematics_is_the_former_numpy_form() -> None:
-    kin = leg_kinematics(ROBOT)
-    rng = np.random.default_rng(24)
-    p = rng.normal(0, 0.08, (2000, 3)) + [0.0, 0.0, -0.15]  # many reachable, some not
+def _wrap(angle):
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _former_project(kin, p):
+    """The workspace projection as written in numpy (LegKinematics._project before it was
+    compiled)."""
+    half, lo, hi, n = kin._hf_half, kin.joint_lower, kin.joint_upper, p.shape[0]
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    cm, sm = kin._cos_hf_mid, kin._sin_hf_mid
+    theta = np.arctan2(y * cm + z * sm, y * sm - z * cm)[:, None]
+    d_cand = _wrap(theta + np.array([0.0, np.pi]))
+    d_clip = np.minimum(np.maximum(d_cand, -half), half)
+    c = np.hypot(y, z)[:, None] * np.cos(d_clip - theta)
+    b = -x[:, None]
+    d2 = c * c + b * b
+    hs_in, k_in = _former_planar_ik(kin, c, b, d2)
+    tol = 1e-10
+    ok_in = ((hs_in >= lo[1] - tol) & (hs_in <= hi[1] + tol) & (k_in >= lo[2] - tol)
+             & (k_in <= hi[2] + tol))
+    exact = ok_in & (np.abs(d_cand) <= half + tol)
+    ca, cb, radius = kin._arc_ca, kin._arc_cb, kin._arc_r
+    c3, b3 = c[..., None], b[..., None]
+    d_arc = _wrap(np.arctan2(b3 - cb, c3 - ca) - kin._arc_mid)
+    d_arc = np.minimum(np.maximum(d_arc, -kin._arc_half), kin._arc_half)
+    ang = kin._arc_mid + d_arc
+    pa, pb = ca + radius * np.cos(ang), cb + radius * np.sin(ang)
+    cost = np.empty((n, 2, 5))
+    cost[..., 0] = np.where(exact, -np.inf, np.where(ok_in, -d2, np.inf))
+    cost[..., 1:] = pa * pa + pb * pb - 2.0 * (pa * c3 + pb * b3)
+    cand, opt = np.divmod(np.argmin(cost.reshape(n, 10), axis=-1), 5)
+    rows, arc = np.arange(n), np.maximum(opt - 1, 0)
+    d_best, interior = d_arc[rows, cand, arc], opt == 0
+    q = np.empty((n, 3))
+    q[:, 0] = d_clip[rows, cand] + kin._hf_mid
+    q[:, 1] = np.where(interior, hs_in[rows, cand], kin._arc_hs0[arc] + d_best * kin._arc_dhs[arc])
+    q[:, 2] = np.where(interior, k_in[rows, cand], kin._arc_k0[arc] + d_best * kin._arc_dk[arc])
+    return np.minimum(np.maximum(q, lo), hi), exact.any(axis=-1)
+
+
+def _former_inverse(kin, p):
     x, y, z = p.T
-    sgn = np.copysign(1.0, -z)
+    if kin._hf_mid == 0.0:
+        u, v = -z, y
+    else:
+        cm, sm = kin._cos_hf_mid, kin._sin_hf_mid
+        u, v = y * sm - z * cm, y * cm + z * sm
+    sgn = np.copysign(1.0, u)
     r = np.hypot(y, z)
     raw = np.empty_like(p)
-    raw[:, 0] = np.arctan2(y * sgn, -z * sgn)
+    raw[:, 0] = np.arctan2(v * sgn, u * sgn)
+    if kin._hf_mid != 0.0:
+        raw[:, 0] += kin._hf_mid
     raw[:, 1], raw[:, 2] = _former_planar_ik(kin, r * sgn, -x, x * x + r * r)
     q = np.minimum(np.maximum(raw, kin.joint_lower), kin.joint_upper)
     dev = np.abs(raw - q)
     ok = dev[:, 0] + dev[:, 1] + dev[:, 2] <= 1e-10
-    assert 0 < ok.sum() < len(ok)
+    if not ok.all():
+        q[~ok], ok[~ok] = _former_project(kin, p[~ok])
+    return q, ok
+
+
+@pytest.mark.parametrize("leg", ["default", "off-centre"])
+def test_inverse_kinematics_is_the_former_numpy_form(leg: str) -> None:
+    kin = leg_kinematics(ROBOT) if leg == "default" else LegKinematics(
+        thigh_length=0.3, shank_length=0.2, joint_lower=(-0.2, -2.0, 0.3),
+        joint_upper=(0.6, 1.0, math.pi))
+    rng = np.random.default_rng(24)
+    p = rng.normal(0, 0.12, (3000, 3)) + [0.0, 0.0, -0.15]  # many reachable, many not
+    p[:50] *= 10.0  # far outside
     got_q, got_ok = kin.inverse(p)
-    assert _bits(got_ok, ok) and _bits(got_q[ok], q[ok])
-    # The projection's planar solutions, candidates broadcast against one target each.
+    q, ok = _former_inverse(kin, p)
+    assert 0 < ok.sum() < len(ok)
+    assert _bits(got_ok, ok) and _bits(got_q, q)
+    # The planar solutions, candidates broadcast against one target each.
     c, b = rng.normal(0.15, 0.1, (300, 2)), rng.normal(0, 0.1, (300, 1))
     for got, ref in zip(kin._planar_ik(c, b, c * c + b * b),
                         _former_planar_ik(kin, c, b, c * c + b * b), strict=True):

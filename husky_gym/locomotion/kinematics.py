@@ -74,14 +74,7 @@ _ANGLE_TOL = 1e-10  # rad
 # that squares cannot overflow; the nearest workspace point then differs by ~R^2/|p| ~ 1e-100 m.
 _HUGE = 1e100
 
-# Plane angles of the two hf candidates relative to the target's own plane angle, rad.
-_CANDIDATE_OFFSETS = _readonly([0.0, np.pi])
 
-
-
-def _wrap(angle: FloatArray) -> FloatArray:
-    """Wrap angles (rad) to [-pi, pi)."""
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _positive_length(value: Any, name: str) -> float:
@@ -172,6 +165,76 @@ def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
             dev = dev + abs(raw[j] - q[i, j]) if j else abs(raw[j] - q[i, j])
         ok[i] = dev <= _ANGLE_TOL
     return q, ok
+
+
+@kernel
+def _wrapped(angle: float) -> float:  # pragma: no cover - compiled
+    """The angle (rad) wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@kernel
+def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, half, lower,
+                  upper, arc_ca, arc_cb, arc_r, arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs,
+                  arc_dk):  # pragma: no cover - compiled
+    """``LegKinematics._project`` target by target.
+
+    With the foot at planar point (a, b) = (w, -x) and hf, the squared distance is
+    (x_f - x)^2 + (w - c)^2 + r^2 - c^2, c = r cos(hf - theta), theta the target's plane angle.
+    Given the sign of w the best hf maximises +-c, i.e. is the range point nearest to theta
+    (w > 0) or to theta + pi (w < 0): two candidates. Angles are relative to the hf range
+    centre. A planar target outside the planar workspace lands on the nearest point of one of
+    the four boundary arcs, found by clipping its angle about the arc's centre to the arc.
+    Costs are squared distances minus |p|^2 (the same ordering, without losing resolution for
+    far targets); per candidate, option 0 is the in-plane solution (only for a reachable planar
+    target; -inf for an exact one, which always wins) and 1..4 the arcs; the first lowest of
+    the ten wins.
+    """
+    n = p.shape[0]
+    q, exact_any = np.empty((n, 3)), np.zeros(n, np.bool_)
+    d_clip, hs_in, k_in = np.empty(2), np.empty(2), np.empty(2)
+    d_arc = np.empty((2, 4))
+    for i in range(n):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        theta = math.atan2(y * cos_hf_mid + z * sin_hf_mid, y * sin_hf_mid - z * cos_hf_mid)
+        r = np.hypot(y, z)
+        b = -x
+        best_cost, best = 0.0, 0
+        for cand in range(2):
+            d_cand = _wrapped(theta + (0.0 if cand == 0 else math.pi))
+            d_clip[cand] = minimum(maximum(d_cand, -half), half)
+            c = r * math.cos(d_clip[cand] - theta)
+            d2 = c * c + b * b
+            hs_in[cand], k_in[cand] = _planar(c, b, d2, l1, l2, sum_sq, inv_2l1l2)
+            ok_in = (hs_in[cand] >= lower[1] - _ANGLE_TOL and hs_in[cand] <= upper[1] + _ANGLE_TOL
+                     and k_in[cand] >= lower[2] - _ANGLE_TOL
+                     and k_in[cand] <= upper[2] + _ANGLE_TOL)
+            exact = ok_in and abs(d_cand) <= half + _ANGLE_TOL
+            exact_any[i] = exact_any[i] or exact
+            cost = -math.inf if exact else (-d2 if ok_in else math.inf)
+            if cand == 0 or cost < best_cost:
+                best_cost, best = cost, cand * 5
+            for arc in range(4):
+                phi = math.atan2(b - arc_cb[arc], c - arc_ca[arc])
+                d = minimum(maximum(_wrapped(phi - arc_mid[arc]), -arc_half[arc]), arc_half[arc])
+                d_arc[cand, arc] = d
+                ang = arc_mid[arc] + d
+                pa = arc_ca[arc] + arc_r[arc] * math.cos(ang)
+                pb = arc_cb[arc] + arc_r[arc] * math.sin(ang)
+                cost = pa * pa + pb * pb - 2.0 * (pa * c + pb * b)
+                if cost < best_cost:
+                    best_cost, best = cost, cand * 5 + 1 + arc
+        cand, opt = best // 5, best % 5
+        arc = max(opt - 1, 0)
+        q[i, 0] = d_clip[cand] + hf_mid
+        if opt == 0:
+            q[i, 1], q[i, 2] = hs_in[cand], k_in[cand]
+        else:
+            q[i, 1] = arc_hs0[arc] + d_arc[cand, arc] * arc_dhs[arc]
+            q[i, 2] = arc_k0[arc] + d_arc[cand, arc] * arc_dk[arc]
+        for j in range(3):
+            q[i, j] = minimum(maximum(q[i, j], lower[j]), upper[j])
+    return q, exact_any
 
 
 @dataclass(frozen=True, eq=False)
@@ -429,9 +492,6 @@ class LegKinematics:
                                 self._sum_sq, self._inv_2l1l2)
         return hs.reshape(a.shape), knee.reshape(a.shape)
 
-    def _clip(self, q: FloatArray) -> FloatArray:
-        return np.minimum(np.maximum(q, self.joint_lower), self.joint_upper)
-
     def inverse(self, p: ArrayLike) -> tuple[FloatArray, BoolArray]:
         """Closed-form IK for foot targets in the hip frame, with workspace projection.
 
@@ -485,64 +545,11 @@ class LegKinematics:
 
         Returns in-range joints (n, 3), rad, and reachability (n,).
         """
-        half = self._hf_half
-        lo, hi = self.joint_lower, self.joint_upper
-        n = p.shape[0]
-        x, y, z = p[:, 0], p[:, 1], p[:, 2]
-        cm, sm = self._cos_hf_mid, self._sin_hf_mid
-        # With the foot at planar point (a, b) = (w, -x) and hf, the squared distance is
-        #   (x_f - x)^2 + (w - c)^2 + r^2 - c^2,   c = r cos(hf - theta),
-        # theta the target's plane angle. Given the sign of w the best hf maximises +-c, i.e.
-        # is the range point nearest to theta (w > 0) or to theta + pi (w < 0): two candidates,
-        # along axis 1. Angles are relative to the hf range centre.
-        theta = np.arctan2(y * cm + z * sm, y * sm - z * cm)[:, None]
-        d_cand = _wrap(theta + _CANDIDATE_OFFSETS)  # (n, 2)
-        d_clip = np.minimum(np.maximum(d_cand, -half), half)
-        c = np.hypot(y, z)[:, None] * np.cos(d_clip - theta)
-        b = -x[:, None]  # (n, 1), broadcasts against the candidates
-        d2 = c * c + b * b
-        hs_in, k_in = self._planar_ik(c, b, d2)
-        ok_in = (
-            (hs_in >= lo[1] - _ANGLE_TOL)
-            & (hs_in <= hi[1] + _ANGLE_TOL)
-            & (k_in >= lo[2] - _ANGLE_TOL)
-            & (k_in <= hi[2] + _ANGLE_TOL)
-        )
-        exact = ok_in & (np.abs(d_cand) <= half + _ANGLE_TOL)
-
-        # Planar target outside the planar workspace: nearest point on each boundary arc (axis
-        # 2), found by clipping the target's angle about the arc centre to the arc.
-        ca, cb, radius = self._arc_ca, self._arc_cb, self._arc_r
-        c3, b3 = c[..., None], b[..., None]
-        phi = np.arctan2(b3 - cb, c3 - ca)
-        d_arc = _wrap(phi - self._arc_mid)
-        d_arc = np.minimum(np.maximum(d_arc, -self._arc_half), self._arc_half)  # (n, 2, 4)
-        ang = self._arc_mid + d_arc
-        pa = ca + radius * np.cos(ang)
-        pb = cb + radius * np.sin(ang)
-
-        # Costs are squared distances minus |p|^2: the same ordering, but no loss of
-        # resolution for far targets where |p|^2 would swamp the differences. Option 0 is the
-        # in-plane solution (valid only when the planar target is reachable), 1..4 the arcs.
-        cost = np.empty((n, 2, 5), dtype=np.float64)
-        # A reachable target always keeps its exact solution, hence -inf.
-        cost[..., 0] = np.where(exact, -np.inf, np.where(ok_in, -d2, np.inf))
-        cost[..., 1:] = pa * pa + pb * pb - 2.0 * (pa * c3 + pb * b3)
-        best = np.argmin(cost.reshape(n, 10), axis=-1)
-        cand, opt = np.divmod(best, 5)
-        rows = np.arange(n)
-        arc = np.maximum(opt - 1, 0)
-        d_best = d_arc[rows, cand, arc]
-        interior = opt == 0
-        q = np.empty((n, 3), dtype=np.float64)
-        q[:, 0] = d_clip[rows, cand] + self._hf_mid
-        q[:, 1] = np.where(
-            interior, hs_in[rows, cand], self._arc_hs0[arc] + d_best * self._arc_dhs[arc]
-        )
-        q[:, 2] = np.where(
-            interior, k_in[rows, cand], self._arc_k0[arc] + d_best * self._arc_dk[arc]
-        )
-        return self._clip(q), exact.any(axis=-1)
+        return _project_rows(p, self._l1, self._l2, self._sum_sq, self._inv_2l1l2,
+                             self._hf_mid, self._cos_hf_mid, self._sin_hf_mid, self._hf_half,
+                             self.joint_lower, self.joint_upper, self._arc_ca, self._arc_cb,
+                             self._arc_r, self._arc_mid, self._arc_half, self._arc_hs0,
+                             self._arc_k0, self._arc_dhs, self._arc_dk)
 
     def neutral(self, height: ArrayLike) -> FloatArray:
         """Joint angles that put the foot straight under the hip, at ``p = (0, 0, -height)``.
