@@ -54,24 +54,24 @@ def _lean_rate_of(dy: float, dz: float, vy: float, vz: float) -> float:  # pragm
 
 
 @kernel
-def _leans(dy, dz, vy, vz):  # pragma: no cover - compiled
-    """(lean, rate) of each entry of four (n,) arrays (rates only where vy is non-empty)."""
-    n = dy.shape[0]
-    lean, rate = np.empty(n), np.empty(vy.shape[0])
-    for i in range(n):
+def _lean_rows(dy, dz):  # pragma: no cover - compiled
+    lean = np.empty(dy.shape[0])
+    for i in range(dy.shape[0]):
         lean[i] = _lean_of(dy[i], dz[i])
-    for i in range(vy.shape[0]):
+    return lean
+
+
+@kernel
+def _lean_rate_rows(dy, dz, vy, vz):  # pragma: no cover - compiled
+    rate = np.empty(dy.shape[0])
+    for i in range(dy.shape[0]):
         rate[i] = _lean_rate_of(dy[i], dz[i], vy[i], vz[i])
-    return lean, rate
-
-
-def _lean(dy: np.ndarray, dz: np.ndarray) -> np.ndarray:
-    return _leans(dy, dz, dy[:0], dz[:0])[0]
+    return rate
 
 
 def _lean_rate(dy: np.ndarray, dz: np.ndarray, vy: np.ndarray, vz: np.ndarray) -> np.ndarray:
-    return _leans(dy.reshape(-1), dz.reshape(-1), vy.reshape(-1),
-                  vz.reshape(-1))[1].reshape(dy.shape)
+    return _lean_rate_rows(dy.reshape(-1), dz.reshape(-1), vy.reshape(-1),
+                           vz.reshape(-1)).reshape(dy.shape)
 
 
 def inverted_pendulum_roll(com_world: object, support_world: object) -> float | np.ndarray:
@@ -87,7 +87,7 @@ def inverted_pendulum_roll(com_world: object, support_world: object) -> float | 
     com = _finite("com_world", com_world)
     support = _finite("support_world", support_world, com.shape)
     d = com - support
-    lean = _lean(d[..., 1].reshape(-1), d[..., 2].reshape(-1))
+    lean = _lean_rows(d[..., 1].reshape(-1), d[..., 2].reshape(-1))
     return float(lean[0]) if com.ndim == 1 else lean
 
 

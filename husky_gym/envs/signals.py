@@ -61,6 +61,9 @@ def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
     return dict(zip(REWARD_TERMS, rows))
 
 
+_TERMS = len(REWARD_TERMS)
+
+
 @kernel
 def _row_sum(x, i):  # pragma: no cover - compiled
     """Row i of x summed from its first column on, in column order."""
@@ -77,7 +80,7 @@ def _reward_rows(x_velocity, roll, cone_cost, thrust_fraction, action, previous_
                  tracking_sigma):  # pragma: no cover - compiled
     """(len(REWARD_TERMS), N): each term of each robot, in REWARD_TERMS order."""
     n = x_velocity.shape[0]
-    out = np.empty((7, n))
+    out = np.empty((_TERMS, n))
     for i in range(n):
         # Sums from the first column on, in column order.
         thrust = thrust_fraction[i, 0] * thrust_fraction[i, 0]
