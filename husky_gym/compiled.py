@@ -44,4 +44,10 @@ def minimum(a: float, b: float) -> float:
     return a if (a < b or a != a) else b
 
 
-__all__ = ["kernel", "maximum", "minimum"]
+@kernel
+def clip(x: float, low: float, high: float) -> float:
+    """``np.clip(x, low, high)`` of one float: ``minimum(maximum(x, low), high)``."""
+    return minimum(maximum(x, low), high)
+
+
+__all__ = ["clip", "kernel", "maximum", "minimum"]

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import clip, kernel, minimum
 
 
 def _finite_array(parameter: str, value: object) -> np.ndarray:
@@ -285,7 +285,7 @@ def _cone_rows(normal, tangential, velocity, mu, min_normal, margin, slip_ref, v
                                        min_normal)
             s = _slip(velocity[i, k, 0], velocity[i, k, 1], touching)
             # Where the ramp is -0.0 the cost is still +0.0: the slip part added is never -0.0.
-            ramp = minimum(maximum((u - margin) / (1.0 - margin), 0.0), 1.0)
+            ramp = clip((u - margin) / (1.0 - margin), 0.0, 1.0)
             in_contact[i, k] = touching
             utilisation[i, k] = u
             slip[i, k] = s

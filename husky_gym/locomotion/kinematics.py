@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import clip, kernel
 from husky_gym.robot.names import JOINT_KINDS
 from husky_gym.robot.params import LegParams
 
@@ -119,7 +119,7 @@ def _planar(a: float, b: float, d2: float, l1: float, l2: float, sum_sq: float,
             inv_2l1l2: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """(hs, knee) of one planar target; see ``LegKinematics._planar_ik``."""
     cos_k = (d2 - sum_sq) * inv_2l1l2
-    c = minimum(maximum(cos_k, -1.0), 1.0)
+    c = clip(cos_k, -1.0, 1.0)
     knee = math.acos(c) + (c - cos_k)
     big_a = l1 + l2 * c
     big_b = l2 * math.sqrt(1.0 - c * c)
@@ -161,7 +161,7 @@ def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
         # three joints in order.
         dev = 0.0
         for j in range(3):
-            q[i, j] = minimum(maximum(raw[j], lower[j]), upper[j])
+            q[i, j] = clip(raw[j], lower[j], upper[j])
             dev = dev + abs(raw[j] - q[i, j]) if j else abs(raw[j] - q[i, j])
         ok[i] = dev <= _ANGLE_TOL
     return q, ok
@@ -202,7 +202,7 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
         best_cost, best = 0.0, 0
         for cand in range(2):
             d_cand = _wrapped(theta + (0.0 if cand == 0 else math.pi))
-            d_clip[cand] = minimum(maximum(d_cand, -half), half)
+            d_clip[cand] = clip(d_cand, -half, half)
             c = r * math.cos(d_clip[cand] - theta)
             d2 = c * c + b * b
             hs_in[cand], k_in[cand] = _planar(c, b, d2, l1, l2, sum_sq, inv_2l1l2)
@@ -216,7 +216,7 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
                 best_cost, best = cost, cand * 5
             for arc in range(4):
                 phi = math.atan2(b - arc_cb[arc], c - arc_ca[arc])
-                d = minimum(maximum(_wrapped(phi - arc_mid[arc]), -arc_half[arc]), arc_half[arc])
+                d = clip(_wrapped(phi - arc_mid[arc]), -arc_half[arc], arc_half[arc])
                 d_arc[cand, arc] = d
                 ang = arc_mid[arc] + d
                 pa = arc_ca[arc] + arc_r[arc] * math.cos(ang)
@@ -233,7 +233,7 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
             q[i, 1] = arc_hs0[arc] + d_arc[cand, arc] * arc_dhs[arc]
             q[i, 2] = arc_k0[arc] + d_arc[cand, arc] * arc_dk[arc]
         for j in range(3):
-            q[i, j] = minimum(maximum(q[i, j], lower[j]), upper[j])
+            q[i, j] = clip(q[i, j], lower[j], upper[j])
     return q, exact_any
 
 

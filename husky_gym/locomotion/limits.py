@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import clip, kernel
 from husky_gym.locomotion.kinematics import DEFAULT_JOINT_LOWER, DEFAULT_JOINT_UPPER
 from husky_gym.robot.params import ServoParams
 
@@ -339,6 +339,6 @@ def _limit_values(target, prev, step, lower, upper):  # pragma: no cover - compi
     """Each value moved at most ``step`` from ``prev`` towards ``target``, then saturated."""
     cmd = np.empty(target.shape[0])
     for i in range(target.shape[0]):
-        c = minimum(maximum(target[i], prev[i] - step[i]), prev[i] + step[i])
-        cmd[i] = minimum(maximum(c, lower[i]), upper[i])
+        c = clip(target[i], prev[i] - step[i], prev[i] + step[i])
+        cmd[i] = clip(c, lower[i], upper[i])
     return cmd

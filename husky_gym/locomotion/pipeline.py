@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import clip, kernel
 from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
@@ -89,14 +89,14 @@ def _placement_rows(heading, heading_rad, smoothing, stance, was_stance, offset,
                 progress = s[i]
             else:
                 since_lift = (phase[i] - lift_phase[k]) % 1.0
-                progress = minimum(maximum(since_lift / swing_width, 0.0), 1.0)
+                progress = clip(since_lift / swing_width, 0.0, 1.0)
             target = -gain * lateral[i] + heading_x[k] * tan_heading
             if capture.shape[0]:
                 target = target + capture[i]
             if reach.shape[0]:
                 # Where the foot lands with no offset, world y.
                 landing = (lateral[i] + depth * sin_roll) + landing_x[k] * sin_heading
-                target = minimum(maximum(target, -reach[i] - landing), reach[i] - landing)
+                target = clip(target, -reach[i] - landing, reach[i] - landing)
             offset_out[i, k] = lift + (target - lift) * _smoothstep(progress)
     return heading_out, lift_out, offset_out
 

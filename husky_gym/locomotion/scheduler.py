@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import clip, kernel, minimum
 from husky_gym.locomotion import bezier
 from husky_gym.locomotion.gaits import (
     DEFAULT_DEGREE,
@@ -181,15 +181,6 @@ def _half_step_points(
 
 
 @kernel
-def _after(starts, value: float) -> int:  # pragma: no cover - compiled
-    """How many of the sorted ``starts`` are <= value (``searchsorted(value, "right")``)."""
-    count = 0
-    while count < starts.shape[0] and starts[count] <= value:
-        count += 1
-    return count
-
-
-@kernel
 def _locate_rows(t, half, period, repeats, k, walk_s, part_starts, later_block_starts,
                  block_starts, durations, part_piece, part_segment,
                  width):  # pragma: no cover - compiled
@@ -201,15 +192,15 @@ def _locate_rows(t, half, period, repeats, k, walk_s, part_starts, later_block_s
     for i in range(n):
         tau = t[i] - half
         # 0 start half step, 1 gait, 2 end half step, 3 done.
-        part = _after(part_starts, t[i])
+        part = np.searchsorted(part_starts, t[i], side="right")
         if part == 1:
             cycle = minimum(tau // period, repeats - 1.0)
             local = tau - cycle * period
             # The last block starting at or before local (block 0 for local < 0).
-            b = _after(later_block_starts, local)
+            b = np.searchsorted(later_block_starts, local, side="right")
             block[i], piece[i] = b, b + 1
             segment[i] = int(cycle) * k + b + 1
-            s[i] = minimum(maximum((local - block_starts[b]) / durations[b], 0.0), 1.0)
+            s[i] = clip((local - block_starts[b]) / durations[b], 0.0, 1.0)
         else:
             block[i], piece[i], segment[i] = -1, part_piece[part], part_segment[part]
             s[i] = 1.0 if part == 3 else (t[i] if part == 0 else tau - walk_s) / half
@@ -229,12 +220,12 @@ def _shift_off_line(targets, t, done, on_line_starts, ramp_start, ramp_length,
     line) + (ramp off it), each ramp the quintic of ``_line_blend`` (libm's x^3)."""
     legs = line_shift.shape[0]
     for i in range(t.shape[0]):
-        if _after(on_line_starts, t[i]) == 1 or done[i]:
+        if np.searchsorted(on_line_starts, t[i], side="right") == 1 or done[i]:
             continue
         for k in range(legs):
             weight = 1.0
             for r in (k, k + legs):
-                x = minimum(maximum((t[i] - ramp_start[r]) / ramp_length[r], 0.0), 1.0)
+                x = clip((t[i] - ramp_start[r]) / ramp_length[r], 0.0, 1.0)
                 ramp = math.pow(x, 3.0) * (10.0 - 15.0 * x + 6.0 * x * x)
                 weight = weight - ramp if r == k else weight + ramp
             targets[i, k, 1] += line_shift[k] * weight
