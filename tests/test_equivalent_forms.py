@@ -17,7 +17,11 @@ import pytest
 
 import husky_gym  # noqa: F401  (registers the envs)
 from husky_gym.control.roll_pid import support_lean
-from husky_gym.dynamics.allocation import DEFAULT_PRIORITY, ThrusterAllocation
+from husky_gym.dynamics.allocation import (
+    DEFAULT_PRIORITY,
+    DEFAULT_PRIORITY_YAW,
+    ThrusterAllocation,
+)
 from husky_gym.dynamics.energy import servo_power
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
 from husky_gym.envs import signals
@@ -49,7 +53,7 @@ def _bits(a, b) -> bool:
 def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
     """The enumeration as first written: every pattern, residual inf outside the box."""
     p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1, *_ = \
-        alloc._tables(DEFAULT_PRIORITY)
+        alloc._tables(DEFAULT_PRIORITY_YAW if alloc.yaw else DEFAULT_PRIORITY)
     fmax = alloc.max_thrust_n
     big = float(np.abs(w).max())
     if big > 1e12:
@@ -70,14 +74,18 @@ def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
     return cand[np.argmin(np.where(ties, spread, np.inf))]
 
 
-@pytest.mark.parametrize("tilt", [0.0, 20.0])
-def test_batched_allocation_is_the_full_enumeration_row_by_row(tilt: float) -> None:
-    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt))
+@pytest.mark.parametrize(("tilt", "yaw"), [(0.0, False), (20.0, False), (0.0, True)])
+def test_batched_allocation_is_the_full_enumeration_row_by_row(tilt: float, yaw: bool) -> None:
+    alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt), yaw=yaw)
     rng = np.random.default_rng(10)
-    wrenches = rng.uniform(-1, 1, (600, 3)) * [60.0, 8.0, 6.0] + [30.0, 0.0, 0.0]
+    scale = [60.0, 8.0, 6.0, 2.0][:alloc.matrix.shape[0]]
+    wrenches = rng.uniform(-1, 1, (600, len(scale))) * scale
+    wrenches[:, 0] += 30.0
     wrenches[:200] *= 0.1  # mostly inside the box
     wrenches[200:260] = alloc.wrench(rng.uniform(0, alloc.max_thrust_n, (60, 4)))
-    wrenches[260:264] = [[0.0, 0.0, 0.0], [1e300, 1e299, 0.0], [1e13, -5.0, 1.0], [-50, 0, 0]]
+    edges = np.array([[0.0, 0.0, 0.0, 0.0], [1e300, 1e299, 0.0, 0.0], [1e13, -5.0, 1.0, 0.0],
+                      [-50, 0, 0, 0], [-0.0, -0.0, -0.0, -0.0]])
+    wrenches[260:265] = edges[:, :len(scale)]
     batch = alloc.allocate(wrenches)
     for w, row in zip(wrenches, batch, strict=True):
         assert _bits(_enumerated(alloc, w), row)

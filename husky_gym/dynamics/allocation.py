@@ -37,10 +37,12 @@ above the origin, so their thrust lines pass closer to it): 0.038 m instead of 0
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.robot.params import ThrusterParams
 
 N_THRUSTERS = 4
@@ -97,6 +99,97 @@ def _batch(parameter: str, value: object, last: int) -> np.ndarray:
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+@kernel
+def _equal_share_rows(dot, equal_norm2, base0, base1, free,
+                      fmax, lo, hi):  # pragma: no cover - compiled
+    """Per row: the equal share c (the force all four EDFs would share, clipped to [0, fmax]),
+    the all-free forces ``base0 + c base1 + free`` clipped into the box (a value moves only
+    when strictly outside), and the rows whose all-free forces lie outside [lo, hi]."""
+    n, k = free.shape
+    c = np.empty(n)
+    forces = np.empty((n, k))
+    out = np.zeros(n, np.bool_)
+    for i in range(n):
+        # equal_norm2 is 0 only for a layout whose EDFs cannot act on the wrench at all.
+        # c is never -0.0 (numpy's dot adds to +0.0), so min/max clip it as Python's would.
+        share = minimum(maximum(dot[i] / equal_norm2, 0.0), fmax) if equal_norm2 > 0.0 else 0.0
+        c[i] = share
+        for j in range(k):
+            f = base0[j] + share * base1[j] + free[i, j]
+            out[i] = out[i] or f < lo or f > hi
+            forces[i, j] = 0.0 if f < 0.0 else (fmax if f > fmax else f)
+    return c, forces, np.flatnonzero(out)
+
+
+@kernel
+def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover - compiled
+    """Every pattern's free forces ``base0 + c base1 + gained`` (rows, patterns, 4), clipped
+    into the box as ``np.clip`` does (a value moves only when strictly outside), and whether
+    each candidate lay in [lo, hi] before: ``gained`` is the (rows, patterns x 4, 1) product
+    of the gains and the weighted request."""
+    rows = c.shape[0]
+    patterns, k = base0.shape
+    cand = np.empty((rows, patterns, k))
+    inside = np.empty((rows, patterns), np.bool_)
+    for i in range(rows):
+        for q in range(patterns):
+            ok = True
+            for j in range(k):
+                f = base0[q, j] + c[i] * base1[q, j] + gained[i, q * k + j, 0]
+                ok = ok and not (f < lo or f > hi)
+                cand[i, q, j] = 0.0 if f < 0.0 else (fmax if f > fmax else f)
+            inside[i, q] = ok
+    return cand, inside
+
+
+@kernel
+def _sum_of_squares(x, i, q):  # pragma: no cover - compiled
+    """sum_j x[i, q, j]^2 in the order ``np.einsum("rij,rij->ri")`` adds the squares of
+    three or four values: its two lanes, (0, 2) and (1, 3), then across."""
+    s = x[i, q, 0] * x[i, q, 0] + x[i, q, 2] * x[i, q, 2]
+    if x.shape[2] == 3:
+        return s + x[i, q, 1] * x[i, q, 1]
+    return s + (x[i, q, 1] * x[i, q, 1] + x[i, q, 3] * x[i, q, 3])
+
+
+@kernel
+def _best_rows(cand, inside, produced, pw, c, pw_norm2, box_scale,
+               tie_tol):  # pragma: no cover - compiled
+    """Per row the candidate in the box with the smallest wrench error, among those whose
+    error is within rounding of it (``tie_tol`` relative to the request's size) the one closest
+    to equal sharing (the first of equals): ``produced`` (rows, patterns, m) is each clipped
+    candidate's weighted wrench, ``pw`` (rows, m) the weighted request, ``pw_norm2`` its
+    squared norm."""
+    rows, patterns, k = cand.shape
+    m = pw.shape[1]
+    error = np.empty((rows, patterns, m))
+    for i in range(rows):
+        for q in range(patterns):
+            for j in range(m):
+                error[i, q, j] = produced[i, q, j] - pw[i, j]
+    d = np.empty((1, 1, k))
+    best = np.empty((rows, k))
+    resid = np.empty(patterns)
+    for i in range(rows):
+        least = np.inf
+        for q in range(patterns):
+            resid[q] = math.sqrt(_sum_of_squares(error, i, q)) if inside[i, q] else np.inf
+            least = min(least, resid[q])
+        scale = math.sqrt(pw_norm2[i]) + box_scale
+        limit = least + tie_tol * maximum(scale, 1.0)
+        pick, closest = 0, np.inf
+        for q in range(patterns):
+            if resid[q] <= limit:
+                for j in range(k):
+                    d[0, 0, j] = cand[i, q, j] - c[i]
+                spread = _sum_of_squares(d, 0, 0)
+                if spread < closest:
+                    pick, closest = q, spread
+        for j in range(k):
+            best[i, j] = cand[i, pick, j]
+    return best
 
 
 class ThrusterAllocation:
@@ -293,52 +386,29 @@ class ThrusterAllocation:
         1e12 in size (``allocate`` scales larger ones down).
 
         Each product is one BLAS call per row (numpy's stacked matmul), the call one row alone
-        would make, and the rest is elementwise or reduces within a row: the rounding of a row
-        does not depend on N or on the other rows.
+        would make; what lies between them is compiled (``_equal_share_rows``,
+        ``_candidate_rows``, ``_best_rows``) and works row by row: the rounding of a row does
+        not depend on N or on the other rows.
         """
         (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
          gain_free, base0_free, base1_free) = tables
         fmax = self._fmax
         pw = p * w
         col = pw[:, :, None]
-        if equal_norm2 > 0.0:
-            # c is never -0.0 (numpy's dot adds to +0.0), so min/max clip it as Python's would.
-            c = np.minimum(np.maximum(np.matmul(equal_dir, col)[:, 0] / equal_norm2, 0.0), fmax)
-        else:
-            c = np.zeros(len(w))
         lo, hi = -self._box_tol, fmax + self._box_tol
-
         # All four free (pattern 0): where it lies in the box it is the optimum, since it is
         # optimal, and the closest to equal sharing, over all of R^4. The common case.
-        f = base0_free + c[:, None] * base1_free + np.matmul(gain_free, col)[:, :, 0]
-        low, high = f.min(), f.max()
-        if low >= 0.0 and high <= fmax:
-            return f
-        # Clipped as np.clip does on floats: a value moves only when strictly outside.
-        forces = np.where(f < 0.0, 0.0, np.where(f > fmax, fmax, f))
-        if low >= lo and high <= hi:
+        c, forces, rows = _equal_share_rows(np.matmul(equal_dir, col)[:, 0], equal_norm2,
+                                            base0_free, base1_free,
+                                            np.matmul(gain_free, col)[:, :, 0], fmax, lo, hi)
+        if rows.size == 0:
             return forces
-        rows = np.flatnonzero(((f < lo) | (f > hi)).any(axis=1))
-
         # The rest: every pattern's free forces, affine in (c, pw), for the rows left.
         if rows.size < len(w):
             pw, col, c = pw[rows], col[rows], c[rows]
-        cand = (base0 + c[:, None, None] * base1
-                + np.matmul(gain, col).reshape(len(rows), -1, N_THRUSTERS))
-        # In the box iff no EDF is out: each candidate's four bools read as one uint32 is 0
-        # (a reduction along an axis of length 4 costs several times more).
-        inside = ((cand < lo) | (cand > hi)).view(np.uint32)[..., 0] == 0
-        np.clip(cand, 0.0, fmax, out=cand)
-        r = np.matmul(cand, weighted_b.T) - pw[:, None, :]
-        resid = np.where(inside, np.sqrt(np.einsum("rij,rij->ri", r, r)), np.inf)
-        # Candidates whose error differs only by rounding are the same optimum: pick the one
-        # closest to equal sharing among them.
-        scale = np.sqrt(np.matmul(pw[:, None, :], col)[:, 0, 0]) + box_scale
-        ties = resid <= (resid.min(axis=1) + _TIE_TOL * np.maximum(scale, 1.0))[:, None]
-        d = cand - c[:, None, None]
-        spread = np.einsum("rij,rij->ri", d, d)
-        best = np.argmin(np.where(ties, spread, np.inf), axis=1)
-        forces[rows] = cand[np.arange(len(rows)), best]
+        cand, inside = _candidate_rows(base0, base1, c, np.matmul(gain, col), fmax, lo, hi)
+        forces[rows] = _best_rows(cand, inside, np.matmul(cand, weighted_b.T), pw, c,
+                                  np.matmul(pw[:, None, :], col)[:, 0, 0], box_scale, _TIE_TOL)
         return forces
 
     def _priority_key(self, priority: object) -> _PriorityKey:
