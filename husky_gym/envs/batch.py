@@ -168,12 +168,17 @@ class HuskyBatch:
             for name, bounds in ranges.items():
                 drawn[name][i] = self.rngs[i].uniform(*bounds)
         sim = self.sim
-        sim.set_friction_scale(drawn["friction"], mask)
+        # A scale fixed at 1 leaves the model as compiled: nothing to write.
+        if cfg.friction_range != (1.0, 1.0):
+            sim.set_friction_scale(drawn["friction"], mask)
         if "beam_width" in drawn:
             sim.set_beam_width(self.beam_width * drawn["beam_width"], mask)
-        sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
-        sim.set_thrust_gain(drawn["thrust_gain"], mask)
-        sim.set_servo_gain_scale(drawn["servo_gain"], mask)
+        if cfg.trunk_mass_range != (1.0, 1.0):
+            sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
+        if cfg.thrust_gain_range != (1.0, 1.0):
+            sim.set_thrust_gain(drawn["thrust_gain"], mask)
+        if cfg.servo_gain_range != (1.0, 1.0):
+            sim.set_servo_gain_scale(drawn["servo_gain"], mask)
         if self.captures:
             robots = np.flatnonzero(mask)
             self._reach[robots] = np.maximum(

@@ -28,7 +28,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from husky_gym.compiled import kernel
+from husky_gym.compiled import clip, kernel
 from husky_gym.robot import names
 from husky_gym.robot.model import CONTACT_SLOT_SIZE
 from husky_gym.sim.adapter import HuskySim, rpy_rows
@@ -184,6 +184,24 @@ def _diverged(state, warnings):  # pragma: no cover - compiled
             bad = bad or not math.isfinite(state[i, j])
         out[i] = bad
     return out
+
+
+@kernel
+def _start_rows(qpos, qvel, ctrl, act, ids, q_cols, v_cols, servo_cols, thruster_cols,
+                act_cols, q, qd, q_target, thrust, max_thrust):  # pragma: no cover - compiled
+    """The episode's start of the robots ``ids`` into the batch's rows: joint angles and
+    velocities, servo targets, EDF commands clipped to [0, max] and lagged thrust, each
+    value (N, ...) row i of its array to the columns named."""
+    for i in ids:
+        for j in range(q_cols.shape[0]):
+            qpos[i, q_cols[j]] = q[i, j]
+        for j in range(v_cols.shape[0]):
+            qvel[i, v_cols[j]] = qd[i, j]
+        for j in range(servo_cols.shape[0]):
+            ctrl[i, servo_cols[j]] = q_target[i, j]
+        for j in range(thruster_cols.shape[0]):
+            ctrl[i, thruster_cols[j]] = clip(thrust[i, j], 0.0, max_thrust[i, j])
+            act[i, act_cols[j]] = thrust[i, j]
 
 
 class HuskySimBatch:
@@ -499,20 +517,14 @@ class HuskySimBatch:
         q_target = self._rows("q_target", q_target, (12,))
         thrust = self._rows("thrust_n", thrust_n, (4,))
         ids = self._selected(mask)
-        if ids is None:
-            rows, max_thrust = slice(None), self._max_thrust
-        elif ids.size:
-            q, qd, q_target, thrust = q[ids], qd[ids], q_target[ids], thrust[ids]
-            rows, max_thrust = ids[:, None], self._max_thrust[ids]
-        else:
+        if ids is not None and not ids.size:
             return
         batch_ids = None if ids is None else ids.astype(np.int32)
         self._batch.reset(batch_ids, keyframe=self._keyframe, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self._qpos[rows, self._joint_q_ids] = q
-        self._qvel[rows, self._joint_v_ids] = qd
-        self._ctrl[rows, self._servo_ids] = q_target
-        self._ctrl[rows, self._thruster_ids] = np.minimum(np.maximum(thrust, 0.0), max_thrust)
-        self._act[rows, self._thrust_act_ids] = thrust
+        _start_rows(self._qpos, self._qvel, self._ctrl, self._act,
+                    np.arange(self.n) if ids is None else ids, self._joint_q_ids,
+                    self._joint_v_ids, self._servo_ids, self._thruster_ids, self._thrust_act_ids,
+                    q, qd, q_target, thrust, self._max_thrust)
         self._batch.forward(batch_ids)
 
     @property
