@@ -303,6 +303,8 @@ class HuskySimBatch:
             self._batch.set_models(self._sims[0].model if shared
                                    else [s.model for s in self._sims])
             self._shared = shared
+            # The options of the models stepped (their flags are the same on every robot).
+            self._options = [s.model.opt for s in (self._sims[:1] if shared else self._sims)]
 
     @property
     def shares_model(self) -> bool:
@@ -361,10 +363,28 @@ class HuskySimBatch:
         return self._sims[0].timestep
 
     def step(self, nstep: int = 1) -> None:
-        """Advance every robot ``nstep`` physics steps."""
+        """Advance every robot ``nstep`` physics steps.
+
+        The sensors are read after the last step alone, so with more than one robot the other
+        steps skip them (``mjDSBL_SENSOR``): they feed nothing back into the dynamics, so the
+        state and the readings are the same to the bit, and the step costs less (measured in
+        docs/performance.md). At one robot the second call costs more than the sensors it
+        skips."""
         if nstep < 1:
             raise ValueError(f"nstep must be >= 1, got {nstep!r}")
-        self._batch.step(nstep=nstep)
+        if nstep == 1 or self.n == 1:
+            self._batch.step(nstep=nstep)
+            return
+        options = self._options
+        flags = options[0].disableflags
+        for option in options:
+            option.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_SENSOR
+        try:
+            self._batch.step(nstep=nstep - 1)
+        finally:
+            for option in options:
+                option.disableflags = flags
+        self._batch.step(nstep=1)
 
     def reset(self, mask: Any = None, forward: bool = True) -> None:
         """The masked robots back to the standing keyframe (pose, servo targets, zero thrust,

@@ -409,3 +409,25 @@ def test_bad_arguments_fail_clearly(beam_model) -> None:
         batch.set_friction_scale(1.0)
     with pytest.raises(ValueError, match="nstep"):
         batch.step(0)
+
+
+@pytest.mark.parametrize("randomised", [False, True])
+def test_steps_skip_the_sensors_but_the_last_and_restore_the_flags(beam_model,
+                                                                   randomised: bool) -> None:
+    """The sensors are computed in the last substep alone; every model's flags are as before
+    the step, and the readings are a lone sim's that computed them in every substep."""
+    n = 3
+    batch = HuskySimBatch(beam_model, n)
+    sims = [HuskySim(copy.copy(beam_model)) for _ in range(n)]
+    if randomised:
+        batch.set_friction_scale(np.array([0.7, 1.0, 1.3]))
+        for sim, scale in zip(sims, (0.7, 1.0, 1.3), strict=True):
+            sim.set_friction_scale(scale)
+    assert batch.shares_model is not randomised
+    flags = [m.opt.disableflags for m in batch.models]
+    batch.reset()
+    for sim in sims:
+        sim.reset()
+    _drive_alike(batch, sims, _Drive(n, seed=9), 10, read_each_step=True)
+    assert [m.opt.disableflags for m in batch.models] == flags
+    assert not flags[0] & mujoco.mjtDisableBit.mjDSBL_SENSOR
