@@ -186,6 +186,17 @@ def _diverged(state, warnings):  # pragma: no cover - compiled
     return out
 
 
+def _keyframe_state(model: mujoco.MjModel, key: int) -> np.ndarray:
+    """The integration state (``mjSTATE_INTEGRATION``) MuJoCo's reset to keyframe ``key``
+    leaves: time, qpos, qvel, act, warm start, controls, applied forces, mocap, ..."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
 @kernel
 def _start_rows(qpos, qvel, ctrl, act, ids, q_cols, v_cols, servo_cols, thruster_cols,
                 act_cols, q, qd, q_target, thrust, max_thrust):  # pragma: no cover - compiled
@@ -269,6 +280,9 @@ class HuskySimBatch:
         self._max_thrust = np.stack([s.max_thrust_n for s in self._sims])
         self._keyframe = first.keyframe_id
         self._standing_q = model.key_qpos[self._keyframe, first._joint_qpos].copy()
+        self._standing_state = _keyframe_state(model, self._keyframe)
+        if self._standing_state.shape != batch.state.shape[1:]:
+            raise ValueError("the batch's state rows are not MuJoCo's integration state")
         self._friction = np.array([s.friction_coefficient() for s in self._sims])
         # The sensor blocks read() copies (see husky_gym.robot.model): foot positions (12),
         # foot velocities (12), CoM position (3) and velocity (3), world frame; then the foot
@@ -540,7 +554,11 @@ class HuskySimBatch:
         if ids is not None and not ids.size:
             return
         batch_ids = None if ids is None else ids.astype(np.int32)
-        self._batch.reset(batch_ids, keyframe=self._keyframe, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        # What MuJoCo's reset to the keyframe leaves (the integration state and no warnings),
+        # written here: its call costs several times more after a step has evicted the caches.
+        rows = slice(None) if ids is None else ids
+        self._batch.state[rows] = self._standing_state
+        self._batch.warning[rows] = 0
         _start_rows(self._qpos, self._qvel, self._ctrl, self._act,
                     np.arange(self.n) if ids is None else ids, self._joint_q_ids,
                     self._joint_v_ids, self._servo_ids, self._thruster_ids, self._thrust_act_ids,

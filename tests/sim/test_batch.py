@@ -43,6 +43,12 @@ def _drive_alike(batch: HuskySimBatch, sims: list[HuskySim], drive: _Drive, step
             _assert_reading_is_the_getters(batch.read(), sims)
 
 
+def _bits(a, b) -> bool:
+    """Same dtype, shape and bytes."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
 def _state(sim: HuskySim) -> np.ndarray:
     """Everything mj_step integrates from (time, qpos, qvel, act, warm start, inputs, ...)."""
     out = np.empty(mujoco.mj_stateSize(sim.model, _INTEGRATION))
@@ -373,6 +379,11 @@ def test_start_is_the_reset_the_writes_and_forward(beam_model) -> None:
         batch.reset()
         batch.set_thrust(np.full((n, 4), 7.0))
         batch.step(3)
+        qvel = batch._qvel.copy()
+        qvel[2] = 1e10  # robot 2 blows up: MuJoCo counts a warning, which a start clears
+        batch.set_velocity(qvel)
+        batch.step(2)
+    assert one.diverged()[2] and not one.diverged()[[0, 1, 3]].any()
     standing = one.standing_joint_positions
     alone = HuskySim(copy.copy(beam_model))
     alone.reset()
@@ -388,10 +399,16 @@ def test_start_is_the_reset_the_writes_and_forward(beam_model) -> None:
     many.set_thrust(thrust, mask)
     many.set_thrust_state(thrust, mask)
     many.forward(mask)
-    for k in range(n):
-        a, b = one.robot(k), many.robot(k)
-        for field in ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "sensordata", "xpos"):
-            assert np.array_equal(getattr(a.data, field), getattr(b.data, field)), (k, field)
+    for step in range(3):  # the same state, derived fields and warnings, and the same steps
+        assert _bits(one._batch.state, many._batch.state), step
+        assert _bits(one._batch.warning, many._batch.warning), step
+        for k in range(n):
+            a, b = one.robot(k), many.robot(k)
+            for field in ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "sensordata", "xpos"):
+                assert _bits(getattr(a.data, field), getattr(b.data, field)), (k, field)
+        assert not one.diverged().any()
+        for batch in (one, many):
+            batch.step(5)
     np.testing.assert_array_equal(one.read().joint_positions, many.read().joint_positions)
 
 
