@@ -213,11 +213,19 @@ class HuskyBatch:
         # The robots start at the keyframe with that joint state; the EDFs spooled up at the
         # bias, the PID's output at zero error too.
         self.sim.start(q, qd, rest, self._idle, mask)
-        fresh = self._measure(robots)
-        self.measured = fresh if self.measured is None else self.measured.put(robots, fresh)
-        self.last_obs[robots] = signals.observation(fresh, self.state.previous_action[robots],
-                                                    self.layout, self._noise(robots),
-                                                    self.state.speed_command[robots])
+        # Every robot measured at once: the others' rows come out as the bits of their last
+        # measurement (the same state, gait and friction), unless a robot not restarted
+        # diverged, which keeps its last finite one.
+        fresh = self._measure()
+        self.measured = (fresh if self.measured is None
+                         else fresh.where(mask | ~fresh.sim.diverged, self.measured))
+        noise = self._noise(robots)
+        if noise is not None:
+            drawn, noise = noise, np.zeros((self.n, self.layout.size))
+            noise[robots] = drawn
+        obs = signals.observation(self.measured, self.state.previous_action, self.layout, noise,
+                                  self.state.speed_command)
+        self.last_obs[robots] = obs[robots]
         info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
                             self.state.gait_rate.copy(), np.zeros(self.n, dtype=int),
                             self.state.speed_command.copy(),
@@ -388,15 +396,10 @@ class HuskyBatch:
         return np.maximum(0.0, share * weight + cfg.rope_stiffness * (self._stand_z - z))
 
     # -- measurement --------------------------------------------------------------------------
-    def _measure(self, robots: np.ndarray | None = None) -> Measurement:
-        """The measurement of every robot, or of the robots of the index array ``robots``."""
-        if robots is None:
-            return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance,
-                           self._mu, self.max_thrust, self.on_path, self.cone_params,
-                           self.robot.servo)
-        return measure(self.sim.read(robots), self.pipeline.phase[robots],
-                       self.pipeline.stance[robots], self._mu[robots], self.max_thrust,
-                       self.on_path, self.cone_params, self.robot.servo)
+    def _measure(self) -> Measurement:
+        """The measurement of every robot."""
+        return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance, self._mu,
+                       self.max_thrust, self.on_path, self.cone_params, self.robot.servo)
 
     def _step_noise(self, diverged: np.ndarray) -> np.ndarray | None:
         """(N, obs size) observation noise of a step, drawn for the robots that did not diverge

@@ -73,11 +73,6 @@ class Measurement:
             return self
         return _merge(self, other, keep)
 
-    def put(self, robots: np.ndarray, rows: Measurement) -> Measurement:
-        """This measurement with the rows ``robots`` (an index array) replaced by ``rows``, the
-        measurement of those robots alone (a reset of some robots of a batch)."""
-        return _put(self, rows, robots)
-
 
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
@@ -116,26 +111,6 @@ def _merge(new: object, old: object, keep: np.ndarray) -> object:
     fields = {name: _merge(getattr(new, name), getattr(old, name), keep)
               for name in new.__dataclass_fields__}  # type: ignore[attr-defined]
     return type(new)(**fields)
-
-
-def _put_rows(full: np.ndarray, rows: np.ndarray, robots: np.ndarray) -> np.ndarray:
-    out = full.copy()
-    out[robots] = rows
-    return out
-
-
-def _put(full: Measurement, rows: Measurement, robots: np.ndarray) -> Measurement:
-    """``full`` with the rows ``robots`` replaced by ``rows``, in new arrays."""
-    reading = SimReading(*(_put_rows(a, b, robots) for a, b in
-                           zip(_fields(full.sim), _fields(rows.sim))))
-    cone = ConeMetrics(*(_put_rows(a, b, robots) for a, b in zip(full.cone, rows.cone)))
-    return Measurement(reading, cone, *(_put_rows(a, b, robots) for a, b in
-                                        zip(_fields(full)[2:], _fields(rows)[2:])))
-
-
-def _fields(record: object) -> list:
-    """The field values of a dataclass instance, in field order."""
-    return [getattr(record, name) for name in record.__dataclass_fields__]  # type: ignore
 
 
 __all__ = ["Measurement", "measure"]
