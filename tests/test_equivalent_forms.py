@@ -514,3 +514,22 @@ def test_reward_terms_and_failures_are_the_former_numpy_forms(env_id: str) -> No
         batch.step(batch.check_actions(action))
     env.close()
     assert failed > 0  # the random actions ended some episodes
+
+
+def test_action_clip_and_push_forces_are_the_former_numpy_forms() -> None:
+    from husky_gym.envs.batch import _clipped_actions, _push_forces
+
+    rng = np.random.default_rng(21)
+    a = rng.uniform(-3, 3, (50, 7))
+    a[0, :4] = [-0.0, 0.0, 1.0, -1.0]
+    clipped, finite = _clipped_actions(a)
+    assert finite and _bits(clipped, np.minimum(np.maximum(a, -1.0), 1.0))
+    a[3, 2] = np.nan
+    assert not _clipped_actions(a)[1]
+    t = rng.uniform(0, 10, 60)
+    ends = t + rng.uniform(-0.02, 0.02, 60)
+    push = rng.uniform(-12, 12, 60) * (rng.random(60) < 0.7)
+    push[:3] = [-0.0, 0.0, 5.0]
+    former = np.zeros((60, 3))
+    former[:, 1] = np.where(t < ends - 0.5 * 0.01, push, 0.0)
+    assert _bits(_push_forces(t, ends, push, 0.01), former)

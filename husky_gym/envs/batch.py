@@ -9,11 +9,13 @@ its own generator, so robot k of a batch equals a single env seeded like it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from husky_gym.compiled import clip, kernel
 from husky_gym.control.protocol import ThrustController
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
 from husky_gym.control.stabilize import Stabilize
@@ -41,6 +43,29 @@ _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends
 # the landings' centres stay (a point foot's radius).
 CAPTURE_FRACTION = 0.5
 CAPTURE_EDGE_MARGIN_M = 0.015
+
+
+@kernel
+def _clipped_actions(a):  # pragma: no cover - compiled
+    """(N, k) actions clipped to [-1, 1] and whether every value was finite."""
+    out = np.empty(a.shape)
+    finite = True
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            finite = finite and math.isfinite(a[i, j])
+            out[i, j] = clip(a[i, j], -1.0, 1.0)
+    return out, finite
+
+
+@kernel
+def _push_forces(t, push_ends, push_force, dt):  # pragma: no cover - compiled
+    """(N, 3) trunk forces of the pushes at sim time t (N,): a robot's lateral push until it
+    ends, with half a control step of slack (accumulated float time would add a step)."""
+    force = np.zeros((t.shape[0], 3))
+    for i in range(t.shape[0]):
+        if t[i] < push_ends[i] - 0.5 * dt:
+            force[i, 1] = push_force[i]
+    return force
 
 
 def base_thrust_controller(cfg: EnvConfig, robot: RobotParams, dt: float,
@@ -263,13 +288,13 @@ class HuskyBatch:
         shape = (self.n, self.config.action_size)
         if a.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-        bad = ~np.isfinite(a)
-        if bad.any():
-            rows, cols = np.nonzero(bad)
+        clipped, finite = _clipped_actions(a)
+        if not finite:
+            rows, cols = np.nonzero(~np.isfinite(a))
             raise ValueError("actions must be finite; got NaN or inf at (robot, index) "
                              f"{list(zip(rows.tolist(), cols.tolist()))[:8]} (nothing was "
                              "stepped)")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return clipped
 
     def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One control step of every robot with checked actions ``a`` (``check_actions``).
@@ -375,9 +400,7 @@ class HuskyBatch:
             st.push_force[i] = magnitude * rng.choice([-1.0, 1.0])
             st.push_ends[i] = t[i] + rng.uniform(*cfg.push_duration)
             st.next_push[i] = st.push_ends[i] + rng.uniform(*cfg.push_interval)
-        # Half a control step of slack: accumulated float time would otherwise add a step.
-        force = np.zeros((self.n, 3))
-        force[:, 1] = np.where(t < st.push_ends - 0.5 * self.dt, st.push_force, 0.0)
+        force = _push_forces(t, st.push_ends, st.push_force, self.dt)
         if cfg.rope_fraction > 0 or cfg.rope_lowering_s > 0:
             force[:, 2] = self._rope_force(t)
         return force
