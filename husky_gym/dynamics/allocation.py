@@ -133,14 +133,16 @@ def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover 
     patterns, k = base0.shape
     cand = np.empty((rows, patterns, k))
     inside = np.empty((rows, patterns), np.bool_)
+    g = gained.reshape(rows, patterns, k)
     for i in range(rows):
+        share = c[i]
         for q in range(patterns):
-            ok = True
+            out = False
             for j in range(k):
-                f = base0[q, j] + c[i] * base1[q, j] + gained[i, q * k + j, 0]
-                ok = ok and not (f < lo or f > hi)
+                f = base0[q, j] + share * base1[q, j] + g[i, q, j]
+                out = out | (f < lo) | (f > hi)
                 cand[i, q, j] = 0.0 if f < 0.0 else (fmax if f > fmax else f)
-            inside[i, q] = ok
+            inside[i, q] = not out
     return cand, inside
 
 
