@@ -175,12 +175,7 @@ class HuskyBatch:
         self.push_scale = np.full(n, cfg.push_scale)
         self.beam_width = np.full(n, cfg.beam_width)
         self.speed_ceiling = np.full(n, cfg.speed_command[1] if cfg.has_speed_command else 0.0)
-
-    # -- reset --------------------------------------------------------------------------------
-    def _randomise(self, mask: np.ndarray) -> None:
-        """Draw the masked robots' model parameters, each from its own generator in a fixed
-        order, and write them to their models."""
-        cfg = self.config
+        # What a reset draws per robot, in this order: the scales of the model parameters.
         ranges = {"friction": cfg.friction_range, "beam_width": cfg.beam_width_range,
                   "trunk_mass": cfg.trunk_mass_range, "thrust_gain": cfg.thrust_gain_range,
                   "servo_gain": cfg.servo_gain_range}
@@ -188,10 +183,19 @@ class HuskyBatch:
             del ranges["beam_width"]
         if cfg.curriculum_beam_width is not None:  # the level's width, scaled if randomised
             ranges.setdefault("beam_width", (1.0, 1.0))
-        drawn = {name: np.ones(self.n) for name in ranges}
-        for i in np.flatnonzero(mask):
-            for name, bounds in ranges.items():
-                drawn[name][i] = self.rngs[i].uniform(*bounds)
+        self._draws = (tuple(ranges), np.array([r[0] for r in ranges.values()], dtype=float),
+                       np.array([r[1] for r in ranges.values()], dtype=float))
+
+    # -- reset --------------------------------------------------------------------------------
+    def _randomise(self, mask: np.ndarray) -> None:
+        """Draw the masked robots' model parameters, each from its own generator in a fixed
+        order, and write them to their models."""
+        cfg = self.config
+        names, low, high = self._draws
+        drawn = np.ones((len(names), self.n))
+        for i in np.flatnonzero(mask).tolist():  # one call draws what one call per value would
+            drawn[:, i] = self.rngs[i].uniform(low, high)
+        drawn = dict(zip(names, drawn, strict=True))
         sim = self.sim
         # A scale fixed at 1 leaves the model as compiled: nothing to write.
         if cfg.friction_range != (1.0, 1.0):
