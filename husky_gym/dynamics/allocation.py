@@ -147,13 +147,13 @@ def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover 
 
 
 @kernel
-def _sum_of_squares(x, i, q):  # pragma: no cover - compiled
-    """sum_j x[i, q, j]^2 in the order ``np.einsum("rij,rij->ri")`` adds the squares of
-    three or four values: its two lanes, (0, 2) and (1, 3), then across."""
-    s = x[i, q, 0] * x[i, q, 0] + x[i, q, 2] * x[i, q, 2]
-    if x.shape[2] == 3:
-        return s + x[i, q, 1] * x[i, q, 1]
-    return s + (x[i, q, 1] * x[i, q, 1] + x[i, q, 3] * x[i, q, 3])
+def _sum_of_squares(x0, x1, x2, x3, m):  # pragma: no cover - compiled
+    """x0^2 + ... of the first m (3 or 4) values in the order ``np.einsum("rij,rij->ri")``
+    adds them: its two lanes, (0, 2) and (1, 3), then across."""
+    s = x0 * x0 + x2 * x2
+    if m == 3:
+        return s + x1 * x1
+    return s + (x1 * x1 + x3 * x3)
 
 
 @kernel
@@ -163,30 +163,30 @@ def _best_rows(cand, inside, produced, pw, c, pw_norm2, box_scale,
     error is within rounding of it (``tie_tol`` relative to the request's size) the one closest
     to equal sharing (the first of equals): ``produced`` (rows, patterns, m) is each clipped
     candidate's weighted wrench, ``pw`` (rows, m) the weighted request, ``pw_norm2`` its
-    squared norm."""
+    squared norm. Four EDFs; m is 3 or 4."""
     rows, patterns, k = cand.shape
     m = pw.shape[1]
-    error = np.empty((rows, patterns, m))
-    for i in range(rows):
-        for q in range(patterns):
-            for j in range(m):
-                error[i, q, j] = produced[i, q, j] - pw[i, j]
-    d = np.empty((1, 1, k))
     best = np.empty((rows, k))
     resid = np.empty(patterns)
     for i in range(rows):
         least = np.inf
         for q in range(patterns):
-            resid[q] = math.sqrt(_sum_of_squares(error, i, q)) if inside[i, q] else np.inf
+            if inside[i, q]:
+                e3 = produced[i, q, 3] - pw[i, 3] if m == 4 else 0.0
+                resid[q] = math.sqrt(_sum_of_squares(
+                    produced[i, q, 0] - pw[i, 0], produced[i, q, 1] - pw[i, 1],
+                    produced[i, q, 2] - pw[i, 2], e3, m))
+            else:
+                resid[q] = np.inf
             least = min(least, resid[q])
         scale = math.sqrt(pw_norm2[i]) + box_scale
         limit = least + tie_tol * maximum(scale, 1.0)
         pick, closest = 0, np.inf
+        share = c[i]
         for q in range(patterns):
             if resid[q] <= limit:
-                for j in range(k):
-                    d[0, 0, j] = cand[i, q, j] - c[i]
-                spread = _sum_of_squares(d, 0, 0)
+                spread = _sum_of_squares(cand[i, q, 0] - share, cand[i, q, 1] - share,
+                                         cand[i, q, 2] - share, cand[i, q, 3] - share, 4)
                 if spread < closest:
                     pick, closest = q, spread
         for j in range(k):
