@@ -379,11 +379,11 @@ class HuskySimBatch:
     def step(self, nstep: int = 1) -> None:
         """Advance every robot ``nstep`` physics steps.
 
-        The sensors are read after the last step alone, so with more than one robot the other
-        steps skip them (``mjDSBL_SENSOR``): they feed nothing back into the dynamics, so the
-        state and the readings are the same to the bit, and the step costs less (measured in
-        docs/performance.md). At one robot the second call costs more than the sensors it
-        skips."""
+        The sensors are read after the last substep alone, so with more than one robot the
+        substeps before it skip them (``mjDSBL_SENSOR``): they feed nothing back into the
+        dynamics, so the state and the readings are the same to the bit, and the step costs less
+        (measured in docs/performance.md). At one robot the second call costs more than the
+        sensors it skips."""
         if nstep < 1:
             raise ValueError(f"nstep must be >= 1, got {nstep!r}")
         if nstep == 1 or self.n == 1:
@@ -406,8 +406,18 @@ class HuskySimBatch:
         followed by state writes and ``forward``)."""
         ids = self._selected(mask)
         if ids is None or ids.size:
-            stage = mujoco.mjtStage.mjSTAGE_ACC if forward else mujoco.mjtStage.mjSTAGE_NONE
-            self._batch.reset(ids, keyframe=self._keyframe, stage=stage)
+            self._restart(ids)
+            if forward:
+                self._batch.forward(None if ids is None else ids.astype(np.int32))
+
+    def _restart(self, ids: np.ndarray | None) -> None:
+        """The robots ``ids`` (None: all) in the state MuJoCo's reset to the standing keyframe
+        leaves: its integration state (time, pose, velocities, controls, applied forces, warm
+        start) and no warnings. Written here, since the batch's reset call costs several times
+        more after a step has evicted the caches; derived fields follow at the next forward."""
+        rows = slice(None) if ids is None else ids
+        self._batch.state[rows] = self._standing_state
+        self._batch.warning[rows] = 0
 
     def forward(self, mask: Any = None) -> None:
         """mj_forward for the masked robots (after writing their state directly)."""
@@ -553,17 +563,12 @@ class HuskySimBatch:
         ids = self._selected(mask)
         if ids is not None and not ids.size:
             return
-        batch_ids = None if ids is None else ids.astype(np.int32)
-        # What MuJoCo's reset to the keyframe leaves (the integration state and no warnings),
-        # written here: its call costs several times more after a step has evicted the caches.
-        rows = slice(None) if ids is None else ids
-        self._batch.state[rows] = self._standing_state
-        self._batch.warning[rows] = 0
+        self._restart(ids)
         _start_rows(self._qpos, self._qvel, self._ctrl, self._act,
                     np.arange(self.n) if ids is None else ids, self._joint_q_ids,
                     self._joint_v_ids, self._servo_ids, self._thruster_ids, self._thrust_act_ids,
                     q, qd, q_target, thrust, self._max_thrust)
-        self._batch.forward(batch_ids)
+        self._batch.forward(None if ids is None else ids.astype(np.int32))
 
     @property
     def standing_joint_positions(self) -> np.ndarray:

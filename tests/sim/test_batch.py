@@ -370,7 +370,7 @@ def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
         one.set_controls(q, thrust[:2], force)
 
 
-def test_start_is_the_reset_the_writes_and_forward(beam_model) -> None:
+def test_start_is_mujocos_reset_the_writes_and_forward(beam_model) -> None:
     rng = np.random.default_rng(5)
     n = 4
     mask = np.array([True, False, True, True])
@@ -393,7 +393,9 @@ def test_start_is_the_reset_the_writes_and_forward(beam_model) -> None:
     target = rng.uniform(-0.5, 0.5, (n, 12))
     thrust = rng.uniform(-5.0, 30.0, (n, 4))  # outside [0, max] too: the command is clipped
     one.start(q, qd, target, thrust, mask)
-    many.reset(mask, forward=False)
+    # The reference: MuJoCo's own reset of the batch's robots, then the setters.
+    many._batch.reset(np.flatnonzero(mask).astype(np.int32), keyframe=many._keyframe,
+                      stage=mujoco.mjtStage.mjSTAGE_NONE)
     many.set_joint_state(q, qd, mask)
     many.set_joint_targets(target, mask)
     many.set_thrust(thrust, mask)
@@ -448,3 +450,32 @@ def test_steps_skip_the_sensors_but_the_last_and_restore_the_flags(beam_model,
     _drive_alike(batch, sims, _Drive(n, seed=9), 10, read_each_step=True)
     assert [m.opt.disableflags for m in batch.models] == flags
     assert not flags[0] & mujoco.mjtDisableBit.mjDSBL_SENSOR
+
+
+@pytest.mark.parametrize("masked", [False, True])
+def test_reset_is_mujocos_reset_to_the_keyframe(beam_model, masked: bool) -> None:
+    """State rows, warnings, derived fields and the next steps as after MuJoCo's reset."""
+    n = 3
+    ours, theirs = HuskySimBatch(beam_model, n), HuskySimBatch(beam_model, n)
+    for batch in (ours, theirs):
+        batch.reset()
+        batch.set_thrust(np.full((n, 4), 9.0))
+        batch.step(4)
+        qvel = batch._qvel.copy()
+        qvel[1] = 1e10  # robot 1 blows up: a warning to clear
+        batch.set_velocity(qvel)
+        batch.step(2)
+    mask = np.array([False, True, True]) if masked else None
+    ours.reset(mask)
+    theirs._batch.reset(None if mask is None else np.flatnonzero(mask).astype(np.int32),
+                        keyframe=theirs._keyframe)
+    for step in range(3):
+        assert _bits(ours._batch.state, theirs._batch.state), step
+        assert _bits(ours._batch.warning, theirs._batch.warning), step
+        for k in range(n):
+            for field in ("sensordata", "xpos", "actuator_force", "qacc"):
+                assert _bits(getattr(ours.robot(k).data, field),
+                             getattr(theirs.robot(k).data, field)), (step, k, field)
+        for batch in (ours, theirs):
+            batch.step(5)
+    assert not ours.diverged()[1:].any()
