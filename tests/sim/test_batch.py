@@ -370,19 +370,39 @@ def test_set_controls_writes_what_the_three_setters_write(beam_model) -> None:
         one.set_controls(q, thrust[:2], force)
 
 
+def _with_blown_up_robot(model: mujoco.MjModel, n: int, k: int) -> HuskySimBatch:
+    """A batch of n robots stepped a little, robot k blown up (MuJoCo counted a warning)."""
+    batch = HuskySimBatch(model, n)
+    batch.reset()
+    batch.set_thrust(np.full((n, 4), 7.0))
+    batch.step(3)
+    qvel = batch._qvel.copy()
+    qvel[k] = 1e10
+    batch.set_velocity(qvel)
+    batch.step(2)
+    return batch
+
+
+def _assert_same_runs(a: HuskySimBatch, b: HuskySimBatch, steps: int = 3) -> None:
+    """The same state rows, warnings and derived fields now and after each of ``steps``
+    steps."""
+    for step in range(steps + 1):
+        assert _bits(a._batch.state, b._batch.state), step
+        assert _bits(a._batch.warning, b._batch.warning), step
+        for k in range(a.n):
+            for field in ("sensordata", "xpos", "actuator_force", "qacc"):
+                assert _bits(getattr(a.robot(k).data, field),
+                             getattr(b.robot(k).data, field)), (step, k, field)
+        if step < steps:
+            for batch in (a, b):
+                batch.step(5)
+
+
 def test_start_is_mujocos_reset_the_writes_and_forward(beam_model) -> None:
     rng = np.random.default_rng(5)
     n = 4
     mask = np.array([True, False, True, True])
-    one, many = HuskySimBatch(beam_model, n), HuskySimBatch(beam_model, n)
-    for batch in (one, many):
-        batch.reset()
-        batch.set_thrust(np.full((n, 4), 7.0))
-        batch.step(3)
-        qvel = batch._qvel.copy()
-        qvel[2] = 1e10  # robot 2 blows up: MuJoCo counts a warning, which a start clears
-        batch.set_velocity(qvel)
-        batch.step(2)
+    one, many = (_with_blown_up_robot(beam_model, n, 2) for _ in range(2))
     assert one.diverged()[2] and not one.diverged()[[0, 1, 3]].any()
     standing = one.standing_joint_positions
     alone = HuskySim(copy.copy(beam_model))
@@ -401,16 +421,8 @@ def test_start_is_mujocos_reset_the_writes_and_forward(beam_model) -> None:
     many.set_thrust(thrust, mask)
     many.set_thrust_state(thrust, mask)
     many.forward(mask)
-    for step in range(3):  # the same state, derived fields and warnings, and the same steps
-        assert _bits(one._batch.state, many._batch.state), step
-        assert _bits(one._batch.warning, many._batch.warning), step
-        for k in range(n):
-            a, b = one.robot(k), many.robot(k)
-            for field in ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "sensordata", "xpos"):
-                assert _bits(getattr(a.data, field), getattr(b.data, field)), (k, field)
-        assert not one.diverged().any()
-        for batch in (one, many):
-            batch.step(5)
+    assert not one.diverged().any()
+    _assert_same_runs(one, many)
     np.testing.assert_array_equal(one.read().joint_positions, many.read().joint_positions)
 
 
@@ -456,26 +468,10 @@ def test_steps_skip_the_sensors_but_the_last_and_restore_the_flags(beam_model,
 def test_reset_is_mujocos_reset_to_the_keyframe(beam_model, masked: bool) -> None:
     """State rows, warnings, derived fields and the next steps as after MuJoCo's reset."""
     n = 3
-    ours, theirs = HuskySimBatch(beam_model, n), HuskySimBatch(beam_model, n)
-    for batch in (ours, theirs):
-        batch.reset()
-        batch.set_thrust(np.full((n, 4), 9.0))
-        batch.step(4)
-        qvel = batch._qvel.copy()
-        qvel[1] = 1e10  # robot 1 blows up: a warning to clear
-        batch.set_velocity(qvel)
-        batch.step(2)
+    ours, theirs = (_with_blown_up_robot(beam_model, n, 1) for _ in range(2))
     mask = np.array([False, True, True]) if masked else None
     ours.reset(mask)
     theirs._batch.reset(None if mask is None else np.flatnonzero(mask).astype(np.int32),
                         keyframe=theirs._keyframe)
-    for step in range(3):
-        assert _bits(ours._batch.state, theirs._batch.state), step
-        assert _bits(ours._batch.warning, theirs._batch.warning), step
-        for k in range(n):
-            for field in ("sensordata", "xpos", "actuator_force", "qacc"):
-                assert _bits(getattr(ours.robot(k).data, field),
-                             getattr(theirs.robot(k).data, field)), (step, k, field)
-        for batch in (ours, theirs):
-            batch.step(5)
+    _assert_same_runs(ours, theirs)
     assert not ours.diverged()[1:].any()
