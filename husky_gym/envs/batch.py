@@ -183,19 +183,20 @@ class HuskyBatch:
             del ranges["beam_width"]
         if cfg.curriculum_beam_width is not None:  # the level's width, scaled if randomised
             ranges.setdefault("beam_width", (1.0, 1.0))
-        self._draws = (tuple(ranges), np.array([r[0] for r in ranges.values()], dtype=float),
-                       np.array([r[1] for r in ranges.values()], dtype=float))
+        self._draws = tuple((float(lo), float(hi)) for lo, hi in ranges.values())
+        self._drawn_names = tuple(ranges)
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:
         """Draw the masked robots' model parameters, each from its own generator in a fixed
         order, and write them to their models."""
         cfg = self.config
-        names, low, high = self._draws
-        drawn = np.ones((len(names), self.n))
-        for i in np.flatnonzero(mask).tolist():  # one call draws what one call per value would
-            drawn[:, i] = self.rngs[i].uniform(low, high)
-        drawn = dict(zip(names, drawn, strict=True))
+        drawn = np.ones((len(self._draws), self.n))
+        for i in np.flatnonzero(mask).tolist():
+            rng = self.rngs[i]
+            for row, (low, high) in enumerate(self._draws):
+                drawn[row, i] = rng.uniform(low, high)
+        drawn = dict(zip(self._drawn_names, drawn, strict=True))
         sim = self.sim
         # A scale fixed at 1 leaves the model as compiled: nothing to write.
         if cfg.friction_range != (1.0, 1.0):
