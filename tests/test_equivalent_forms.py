@@ -533,3 +533,11 @@ def test_action_clip_and_push_forces_are_the_former_numpy_forms() -> None:
     former = np.zeros((60, 3))
     former[:, 1] = np.where(t < ends - 0.5 * 0.01, push, 0.0)
     assert _bits(_push_forces(t, ends, push, 0.01), former)
+
+
+def test_box_clip_is_np_clip() -> None:
+    from husky_gym.dynamics.allocation import _into_box
+
+    values = np.array([-0.0, 0.0, -1e-300, 5.0, 20.0, 20.000001, 1e9, -3.0])
+    former = np.clip(values, 0.0, 20.0)
+    assert _bits(np.array([_into_box(v, 20.0) for v in values]), former)

@@ -102,11 +102,18 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 @kernel
+def _into_box(f: float, fmax: float) -> float:  # pragma: no cover - compiled
+    """One force clipped to [0, fmax] as ``np.clip`` does on floats: a value moves only when
+    strictly outside (-0.0 stays -0.0)."""
+    return 0.0 if f < 0.0 else (fmax if f > fmax else f)
+
+
+@kernel
 def _equal_share_rows(dot, equal_norm2, base0, base1, free,
                       fmax, lo, hi):  # pragma: no cover - compiled
     """Per row: the equal share c (the force all four EDFs would share, clipped to [0, fmax]),
-    the all-free forces ``base0 + c base1 + free`` clipped into the box (a value moves only
-    when strictly outside), and the rows whose all-free forces lie outside [lo, hi]."""
+    the all-free forces ``base0 + c base1 + free`` clipped into the box (``_into_box``), and
+    the rows whose all-free forces lie outside [lo, hi]."""
     n, k = free.shape
     c = np.empty(n)
     forces = np.empty((n, k))
@@ -119,14 +126,14 @@ def _equal_share_rows(dot, equal_norm2, base0, base1, free,
         for j in range(k):
             f = base0[j] + share * base1[j] + free[i, j]
             out[i] = out[i] or f < lo or f > hi
-            forces[i, j] = 0.0 if f < 0.0 else (fmax if f > fmax else f)
+            forces[i, j] = _into_box(f, fmax)
     return c, forces, np.flatnonzero(out)
 
 
 @kernel
 def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover - compiled
     """Every pattern's free forces ``base0 + c base1 + gained`` (rows, patterns, 4), clipped
-    into the box as ``np.clip`` does (a value moves only when strictly outside), and whether
+    into the box (``_into_box``), and whether
     each candidate lay in [lo, hi] before: ``gained`` is the (rows, patterns x 4, 1) product
     of the gains and the weighted request."""
     rows = c.shape[0]
@@ -141,7 +148,7 @@ def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover 
             for j in range(k):
                 f = base0[q, j] + share * base1[q, j] + g[i, q, j]
                 out = out | (f < lo) | (f > hi)
-                cand[i, q, j] = 0.0 if f < 0.0 else (fmax if f > fmax else f)
+                cand[i, q, j] = _into_box(f, fmax)
             inside[i, q] = not out
     return cand, inside
 

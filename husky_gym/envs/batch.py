@@ -183,20 +183,18 @@ class HuskyBatch:
             del ranges["beam_width"]
         if cfg.curriculum_beam_width is not None:  # the level's width, scaled if randomised
             ranges.setdefault("beam_width", (1.0, 1.0))
-        self._draws = tuple((float(lo), float(hi)) for lo, hi in ranges.values())
-        self._drawn_names = tuple(ranges)
+        self._draws = tuple((name, float(lo), float(hi)) for name, (lo, hi) in ranges.items())
 
     # -- reset --------------------------------------------------------------------------------
     def _randomise(self, mask: np.ndarray) -> None:
         """Draw the masked robots' model parameters, each from its own generator in a fixed
         order, and write them to their models."""
         cfg = self.config
-        drawn = np.ones((len(self._draws), self.n))
+        drawn = {name: np.ones(self.n) for name, _, _ in self._draws}
         for i in np.flatnonzero(mask).tolist():
             rng = self.rngs[i]
-            for row, (low, high) in enumerate(self._draws):
-                drawn[row, i] = rng.uniform(low, high)
-        drawn = dict(zip(self._drawn_names, drawn, strict=True))
+            for name, low, high in self._draws:
+                drawn[name][i] = rng.uniform(low, high)
         sim = self.sim
         # A scale fixed at 1 leaves the model as compiled: nothing to write.
         if cfg.friction_range != (1.0, 1.0):
