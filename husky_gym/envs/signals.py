@@ -195,6 +195,11 @@ INFO_KEYS = (*REWARD_KEYS, "cost", "x_position", "y_position", "x_velocity", "ro
              "speed_command", "curriculum_level", "stance", "servo_power_w", "servo_current_a",
              "failure")
 
+# What a step computes from its outcome alone. Every other key is a function of the measurement
+# and of the robots' state, which a reset changes only for the robots it restarts: a reset's info
+# holds the step's values of those keys in the rows of the robots it leaves running.
+STEP_INFO_KEYS = (*REWARD_KEYS, "x_velocity", "thrust_command", "failure")
+
 _CONE = ConeMetricParams()
 # What each term, failure and info key means: the one source of the docs' tables (a test holds
 # that every entry of REWARD_TERMS, FAILURES and INFO_KEYS has one).
@@ -261,5 +266,5 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
 }
 
 __all__ = ["FAILURES", "FAILURE_DOCS", "INFO_DOCS", "INFO_KEYS", "REWARD_DOCS", "REWARD_KEYS",
-           "REWARD_TERMS", "failure_codes", "info", "observation", "reward_terms",
-           "total_reward"]
+           "REWARD_TERMS", "STEP_INFO_KEYS", "failure_codes", "info", "observation",
+           "reward_terms", "total_reward"]

@@ -25,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 from husky_gym.envs.batch import HuskyBatch
 from husky_gym.envs.config import EnvConfig
+from husky_gym.envs.signals import STEP_INFO_KEYS
 
 
 def _count(name: str, value: object, low: int) -> int:
@@ -132,9 +133,9 @@ class HuskyVectorEnv(gym.vector.VectorEnv):
             final_info = _with_masks(info, done)
             obs, reset_info = self.batch.reset(done)
             self._elapsed[done] = 0
-            info = {key: _rows_where(done, reset_info[key], value)
-                    for key, value in info.items()}
-            info = _with_masks(info, self._all)
+            for key in STEP_INFO_KEYS:  # the others' rows are the step's already
+                reset_info[key] = _rows_where(done, reset_info[key], info[key])
+            info = _with_masks(reset_info, self._all)
             info.update(final_obs=final_obs, _final_obs=done, final_info=final_info,
                         _final_info=done)
         else:

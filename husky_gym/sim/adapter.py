@@ -30,18 +30,14 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     return rpy_rows(np.asarray(quat, dtype=np.float64).reshape(1, 4))[0]
 
 
-def rpy_rows(quat: np.ndarray) -> np.ndarray:
+@kernel
+def rpy_rows(quat):  # pragma: no cover - compiled
     """(n, 3) ``quat_to_rpy`` of each (w, x, y, z) row of quat (n, 4).
 
     Compiled, row by row (``husky_gym.compiled``): libm's atan2 and asin per value, so a batch
     gives each robot the bits it gets alone. The asin argument is clamped to [-1, 1] as
     ``max(-1.0, min(1.0, s))`` clamps it (NaN becomes 1.0).
     """
-    return _rpy_rows(quat)
-
-
-@kernel
-def _rpy_rows(quat):  # pragma: no cover - compiled
     n = quat.shape[0]
     rpy = np.empty((n, 3))
     for i in range(n):

@@ -82,14 +82,14 @@ def _sensor_span(model: mujoco.MjModel, sensor_names: list[str]) -> tuple[int, i
 
 def _physics_columns(state: np.ndarray, time: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                      act: np.ndarray) -> np.ndarray:
-    """The (N, 1 + nq + nv + na) view of the state rows that holds time, qpos, qvel and act,
-    which MuJoCo's batch stores back to back in this order (one copy reads all four)."""
+    """[start, stop) of the columns of the state rows that hold time, qpos, qvel and act, which
+    MuJoCo's batch stores back to back in this order (one copy reads all four)."""
     fields = (time, qpos, qvel, act)
     start = [(a.ctypes.data - state.ctypes.data) // state.itemsize for a in fields]
     sizes = [1, qpos.shape[1], qvel.shape[1], act.shape[1]]
     if start != [start[0] + sum(sizes[:i]) for i in range(4)]:
         raise ValueError("the batch's state rows do not hold time, qpos, qvel, act in a row")
-    return state[:, start[0]:start[0] + sum(sizes)]
+    return np.array([start[0], start[0] + sum(sizes)])
 
 
 class _Parameter:
@@ -171,19 +171,45 @@ def _contact_sums(sensors, start, slots, legs, geoms_per_leg, trunk_start,
 
 
 @kernel
-def _diverged(state, warnings):  # pragma: no cover - compiled
+def _diverged(state, warning, bad):  # pragma: no cover - compiled
     """(n,) bool: a state row (time, qpos, qvel, act) holds a value that is not finite after
-    its time, or a warning count of the row is positive."""
+    its time, or the robot's count of a warning of ``bad`` (ids into ``warning``'s rows of
+    (level, number) pairs) is positive."""
     n = state.shape[0]
     out = np.empty(n, np.bool_)
     for i in range(n):
-        bad = False
-        for j in range(warnings.shape[1]):
-            bad = bad or warnings[i, j] > 0
+        flagged = False
+        for w in bad:
+            flagged = flagged or warning[i, w, 1] > 0
         for j in range(1, state.shape[1]):
-            bad = bad or not math.isfinite(state[i, j])
-        out[i] = bad
+            flagged = flagged or not math.isfinite(state[i, j])
+        out[i] = flagged
     return out
+
+
+@kernel
+def _reading_rows(state, physics, xmat, trunk, force, sensors, kinematic, quat, warning, bad,
+                  contact_start, slots, legs, geoms_per_leg, trunk_start,
+                  trunk_stop):  # pragma: no cover - compiled
+    """What ``read`` copies and computes from the batch's rows, in one pass: the columns
+    [physics[0], physics[1]) of the state rows (time, qpos, qvel, act), the trunk's rotation
+    matrix, the actuator forces and the sensors' kinematic block [kinematic[0], kinematic[1])
+    as new arrays; roll, pitch, yaw from the quaternion at column ``quat`` of that copy;
+    gravity in the body frame; the contact sums (``_contact_sums``) and the divergence flags."""
+    n = state.shape[0]
+    rows = state[:, physics[0]:physics[1]].copy()
+    mat = np.empty((n, 9))
+    gravity = np.empty((n, 3))
+    for i in range(n):
+        for j in range(9):
+            mat[i, j] = xmat[i, trunk, j]
+        for j in range(3):
+            gravity[i, j] = 0.0 - mat[i, 6 + j]
+    normal, tangential, touches, most = _contact_sums(sensors, contact_start, slots, legs,
+                                                      geoms_per_leg, trunk_start, trunk_stop)
+    return (rows, mat, gravity, rpy_rows(rows[:, quat:quat + 4]), force.copy(),
+            sensors[:, kinematic[0]:kinematic[1]].copy(), normal, tangential, touches, most,
+            _diverged(rows, warning, bad))
 
 
 def _keyframe_state(model: mujoco.MjModel, key: int) -> np.ndarray:
@@ -267,12 +293,13 @@ class HuskySimBatch:
         self._qpos_in_state, self._qvel_in_state = slice(1, 1 + nq), slice(1 + nq, 1 + nq + nv)
         self._trunk = first.trunk_id
         self._root_qpos, self._root_dof = first._root_qpos, first._root_dof
+        self._root_quat_in_state = 1 + self._root_qpos + 3  # in the rows read() copies
         self._joint_q_cols = _index(first._joint_qpos)
         self._joint_v_cols = _index(first._joint_dof)
         self._servo_index = _index(first._servos)
         self._thruster_index = _index(first._thrusters)
         self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
-        self._bad_warnings = _index(np.array(first._bad_warnings))
+        self._bad_warnings = np.array(first._bad_warnings)
         # The same columns as index arrays, for writes to some rows.
         self._joint_q_ids, self._joint_v_ids = first._joint_qpos, first._joint_dof
         self._servo_ids, self._thruster_ids = first._servos, first._thrusters
@@ -290,7 +317,7 @@ class HuskySimBatch:
         kinematic = [names.foot_position_sensor(leg) for leg in names.LEGS]
         kinematic += [names.foot_velocity_sensor(leg) for leg in names.LEGS]
         kinematic += [names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY]
-        self._kinematic = slice(*_sensor_span(model, kinematic))
+        self._kinematic = np.array(_sensor_span(model, kinematic))
         foot_geoms = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
                       for geoms in first._leg_foot_geoms for g in geoms]
         self._geoms_per_leg = len(foot_geoms) // len(names.LEGS)
@@ -431,56 +458,41 @@ class HuskySimBatch:
         return self.read().diverged
 
     # -- reading
-    def _contact_sums(self, sensors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per leg (n, 4) normal and tangential force sums and (n,) trunk contact, from the
-        contact sensors' data (n, ...): what ``HuskySim.contact_sums`` computes from the
-        contacts, in the same order (per foot geom in slot order from 0.0, then over the leg's
-        geoms)."""
-        normal, tangential, touches, most = _contact_sums(
-            sensors, self._contacts.start, self._slots, len(names.LEGS), self._geoms_per_leg,
-            self._trunk_contacts.start, self._trunk_contacts.stop)
+    def _check_contact_slots(self, most: float) -> None:
+        """Fail where a foot geom found more contacts than its sensor's slots hold (the sums
+        would miss some)."""
         if most > self._slots:
             raise RuntimeError(f"a foot geom has more than the {self._slots} scene contacts its "
                                "contact sensor holds (husky_gym.robot.model."
                                "FOOT_CONTACT_SLOTS)")
-        return normal, tangential, touches
 
     def joint_positions(self) -> np.ndarray:
         """(N, 12) joint angles now, rad."""
         return self._qpos[:, self._joint_q_cols].copy()
 
-    def read(self, robots: np.ndarray | None = None) -> SimReading:
-        """Everything the env reads per step, for every robot (or the robots of the index array
-        ``robots``, in its order: the reading's rows), as fresh arrays equal, to the bit, to
-        ``HuskySim``'s getters. Foot and CoM positions and velocities and the contact forces
-        come from the model's sensors, which MuJoCo computes in the forward pass whose
+    def read(self) -> SimReading:
+        """Everything the env reads per step, for every robot, as fresh arrays equal, to the
+        bit, to ``HuskySim``'s getters. Foot and CoM positions and velocities and the contact
+        forces come from the model's sensors, which MuJoCo computes in the forward pass whose
         kinematics the getters read."""
-        if robots is None:
-            def rows(a: np.ndarray) -> np.ndarray:
-                return a.copy()
-        else:
-            robots = np.asarray(robots)
-
-            def rows(a: np.ndarray) -> np.ndarray:
-                return a[robots]
-        state = rows(self._physics)  # time, qpos, qvel, act
-        trunk_mat = rows(self._xmat[:, self._trunk])
-        force = rows(self._force)
-        sensors = rows(self._sensordata)
-        warnings = rows(self._batch.warning[:, self._bad_warnings, 1])
-        n = len(state)
+        (state, trunk_mat, gravity, rpy, force, kinematic, normal, tangential, touches, most,
+         diverged) = _reading_rows(
+            self._batch.state, self._physics, self._xmat, self._trunk, self._force,
+            self._sensordata, self._kinematic, self._root_quat_in_state, self._batch.warning,
+            self._bad_warnings, self._contacts.start, self._slots, len(names.LEGS),
+            self._geoms_per_leg, self._trunk_contacts.start, self._trunk_contacts.stop)
+        self._check_contact_slots(most)
+        n = self.n
         qpos, qvel = state[:, self._qpos_in_state], state[:, self._qvel_in_state]
-        normal, tangential, touches = self._contact_sums(sensors)
         a, dof = self._root_qpos, self._root_dof
         # The same BLAS product as HuskySim.trunk_linvel_body, one robot per slice.
         rotation_t = trunk_mat.reshape(n, 3, 3).transpose(0, 2, 1)
-        kinematic = sensors[:, self._kinematic]
         feet = kinematic[:, :24].reshape(n, 2, 4, 3)
         return SimReading(
             time=state[:, 0],
             trunk_position=qpos[:, a:a + 3],
-            trunk_rpy=rpy_rows(qpos[:, a + 3:a + 7]),
-            gravity_body=0.0 - trunk_mat[:, 6:9],
+            trunk_rpy=rpy,
+            gravity_body=gravity,
             angvel_body=qvel[:, dof + 3:dof + 6],
             linvel_body=np.matmul(rotation_t, qvel[:, dof:dof + 3, None])[..., 0],
             joint_positions=qpos[:, self._joint_q_cols],
@@ -494,7 +506,7 @@ class HuskySimBatch:
             trunk_contact=touches,
             com_position=kinematic[:, 24:27],
             com_velocity=kinematic[:, 27:30],
-            diverged=_diverged(state, warnings),
+            diverged=diverged,
         )
 
     # -- writes, every robot

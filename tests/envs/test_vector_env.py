@@ -47,7 +47,7 @@ def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str,
     for k, env in enumerate(singles):
         o, i = env.reset(seed=seed + k)
         assert np.array_equal(obs[k], o)
-        assert all(np.array_equal(info[key][k], i[key]) for key in i if key != "failure")
+        _assert_row_is(info, k, i)
     rng = np.random.default_rng(0)
     ends = 0
     for _ in range(steps):
@@ -59,11 +59,18 @@ def test_robot_k_equals_a_single_env_with_the_same_seed(base_thrust: str,
             if term or trunc:
                 ends += 1
                 assert np.array_equal(info["final_obs"][k], o)
-                assert info["final_info"]["failure"][k] == i["failure"]
+                _assert_row_is(info["final_info"], k, i)
                 o, i = env.reset()
             assert np.array_equal(obs[k], o), k
-            assert np.array_equal(info["roll_error"][k], i["roll_error"])
+            _assert_row_is(info, k, i)  # the robots that ended and those still running
     assert ends > 0  # the comparison crossed episode ends (max_roll 0.3 rad with pushes)
+
+
+def _assert_row_is(info: dict, k: int, single: dict) -> None:
+    """Every key of a single env's info is robot k's row of the vector env's, to the bit."""
+    for key, value in single.items():
+        row = info[key][k]
+        assert (row == value if key == "failure" else np.array_equal(row, value)), key
 
 
 def test_spaces_dtypes_and_bounds() -> None:
