@@ -237,6 +237,25 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
     return q, exact_any
 
 
+@kernel
+def _solve_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, half, lower,
+                upper, arc_ca, arc_cb, arc_r, arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs,
+                arc_dk):  # pragma: no cover - compiled
+    """Joints (m, 3) and reachability (m,) of targets p (m, 3): ``_inverse_rows``, and the
+    targets it finds out of reach projected (``_project_rows``)."""
+    q, ok = _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, lower,
+                          upper)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        q_bad, ok_bad = _project_rows(p[bad], l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid,
+                                      sin_hf_mid, half, lower, upper, arc_ca, arc_cb, arc_r,
+                                      arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs, arc_dk)
+        for row, i in enumerate(bad):
+            q[i] = q_bad[row]
+            ok[i] = ok_bad[row]
+    return q, ok
+
+
 @dataclass(frozen=True, eq=False)
 class LegKinematics:
     """Geometry and joint ranges of one leg; vectorised FK, IK and Jacobian in the hip frame.
@@ -531,25 +550,12 @@ class LegKinematics:
 
     def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
         """``inverse`` of trusted targets: finite, (..., 3), no coordinate beyond 1e100 m."""
-        q, ok = _inverse_rows(pa.reshape(-1, 3), self._l1, self._l2, self._sum_sq,
-                              self._inv_2l1l2, self._hf_mid, self._cos_hf_mid, self._sin_hf_mid,
-                              self.joint_lower, self.joint_upper)
-        q, ok = q.reshape(pa.shape), ok.reshape(pa.shape[:-1])
-        if not ok.all():
-            bad = ~ok
-            q[bad], ok[bad] = self._project(pa[bad])
-        return q, ok
-
-    def _project(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
-        """Nearest reachable point for targets p of shape (n, 3), m; see :meth:`inverse`.
-
-        Returns in-range joints (n, 3), rad, and reachability (n,).
-        """
-        return _project_rows(p, self._l1, self._l2, self._sum_sq, self._inv_2l1l2,
-                             self._hf_mid, self._cos_hf_mid, self._sin_hf_mid, self._hf_half,
-                             self.joint_lower, self.joint_upper, self._arc_ca, self._arc_cb,
-                             self._arc_r, self._arc_mid, self._arc_half, self._arc_hs0,
-                             self._arc_k0, self._arc_dhs, self._arc_dk)
+        q, ok = _solve_rows(pa.reshape(-1, 3), self._l1, self._l2, self._sum_sq,
+                            self._inv_2l1l2, self._hf_mid, self._cos_hf_mid, self._sin_hf_mid,
+                            self._hf_half, self.joint_lower, self.joint_upper, self._arc_ca,
+                            self._arc_cb, self._arc_r, self._arc_mid, self._arc_half,
+                            self._arc_hs0, self._arc_k0, self._arc_dhs, self._arc_dk)
+        return q.reshape(pa.shape), ok.reshape(pa.shape[:-1])
 
     def neutral(self, height: ArrayLike) -> FloatArray:
         """Joint angles that put the foot straight under the hip, at ``p = (0, 0, -height)``.
