@@ -304,6 +304,13 @@ class RateLimiter:
         self._prev = np.minimum(np.maximum(start, self._lo_b), self._hi_b)
         return self._prev.copy()
 
+    def _restart(self, rows: BoolArray, command: FloatArray) -> FloatArray:
+        """``reset(q0, rows)`` for a trusted q0 already inside the ranges: ``command`` (the
+        joint shape of one robot) in the rows where ``rows`` (N,) is True. Returns a copy."""
+        self._prev = np.where(rows.reshape((-1,) + (1,) * (self._prev.ndim - 1)), command,
+                              self._prev)
+        return self._prev.copy()
+
     def __call__(self, q_target: ArrayLike) -> FloatArray:
         """Rate-limit then saturate one command.
 

@@ -230,7 +230,8 @@ class LegPipeline:
         q, _ = self.kinematics.inverse(rest)
         self.command = self.limiter.reset(q).reshape(self.n, 12)
         self.reachable = np.ones((self.n, 4), dtype=bool)
-        self._rest_targets, self._rest_q = rest[0].copy(), q
+        self._rest_targets = rest[0].copy()
+        self._rest_command = self.command[0].reshape(4, 3).copy()  # inside the ranges
         self._rest_timing = GaitTiming(*(np.array(field[0]) for field in self.timing))
 
     @property
@@ -252,7 +253,7 @@ class LegPipeline:
         if self.placement is not None:
             self.placement.reset(mask)
         self.foot_targets = _with_rows(self.foot_targets, rows, self._rest_targets)
-        self.command = self.limiter.reset(self._rest_q, rows).reshape(self.n, 12)
+        self.command = self.limiter._restart(rows, self._rest_command).reshape(self.n, 12)
         self.reachable = self.reachable | rows[:, None]
         return self.command.copy()
 
@@ -341,8 +342,7 @@ class LegPipeline:
 def _with_rows(values: np.ndarray, rows: BoolArray, row: np.ndarray) -> np.ndarray:
     """A copy of ``values`` (N, ...) with ``row`` in the rows where ``rows`` is True (read-only
     where ``values`` is)."""
-    out = values.copy()
-    out[rows] = row
+    out = np.where(rows.reshape((-1,) + (1,) * (values.ndim - 1)), row, values)
     out.flags.writeable = values.flags.writeable
     return out
 
