@@ -1,14 +1,19 @@
 """The per-step code gives, to the bit, what plainer forms of the same computation give.
 
 The batched allocation, forward map, cone metrics, gait blend weight and path placement against
-the formulas as first written, row by row; the observation clip against np.clip; the sim
-adapter's contact scan and readings against their numpy and MuJoCo forms. Also the divergence
-check of the sim adapter.
+the formulas as first written, row by row (the allocation's products in the orders it states,
+and against numpy's on the BLAS kernels that add in those orders); the observation clip against
+np.clip; the sim adapter's contact scan and readings against their numpy and MuJoCo forms. Also
+the divergence check of the sim adapter.
 """
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import math
+import os
+from fractions import Fraction
 
 import gymnasium as gym
 import mujoco
@@ -21,6 +26,9 @@ from husky_gym.dynamics.allocation import (
     DEFAULT_PRIORITY,
     DEFAULT_PRIORITY_YAW,
     ThrusterAllocation,
+    _dot,
+    _gemm_entry,
+    _gemv_entry,
 )
 from husky_gym.dynamics.energy import servo_power
 from husky_gym.dynamics.friction import ConeMetricParams, cone_metrics
@@ -74,9 +82,56 @@ def _enumerated(alloc: ThrusterAllocation, w: np.ndarray) -> np.ndarray:
     return cand[np.argmin(np.where(ties, spread, np.inf))]
 
 
+def _fma(a: float, b: float, c: float) -> float:
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def _products(m: int, rng: np.random.Generator, rows: int = 300):
+    """Random operands of the allocation's three products: (a (rows, m), x (m,)) for the
+    matrix-vector entries and the dot products, (c (rows, 4), b (m, 4)) for the matrix-matrix
+    ones."""
+    a = rng.normal(size=(rows, m)) * 10.0 ** rng.integers(-3, 3, (rows, m))
+    return a, rng.normal(size=m) * 30.0, rng.uniform(0, 20, (rows, 4)), rng.normal(size=(m, 4))
+
+
+@pytest.mark.parametrize("m", [3, 4])
+def test_allocation_products_round_in_their_stated_order(m: int) -> None:
+    a, x, c, b = _products(m, np.random.default_rng(12))
+    for i, row in enumerate(a.tolist()):
+        t = [r * v for r, v in zip(row, x.tolist())]
+        gemv = (_fma(row[2], x[2], _fma(row[0], x[0], t[1])) if m == 3
+                else (t[0] + t[2]) + (t[1] + t[3]))
+        assert _gemv_entry(a, i, x) == gemv
+        dot = t[0]
+        for v in t[1:]:
+            dot += v
+        assert _dot(a[i], x) == dot
+        for j in range(m):
+            gemm = c[i, 0] * b[j, 0]
+            for k in range(1, 4):
+                gemm = _fma(c[i, k], b[j, k], gemm)
+            assert _gemm_entry(c, i, b, j) == gemm
+
+
+def _openblas_core() -> str | None:
+    """The kernel family numpy's bundled OpenBLAS picked for this CPU (None: not found)."""
+    for path in glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs",
+                                       "libscipy_openblas*")):
+        try:
+            corename = ctypes.CDLL(path).scipy_openblas_get_corename64_
+        except (OSError, AttributeError):
+            continue
+        corename.restype = ctypes.c_char_p
+        return corename().decode()
+    return None
+
+
 @pytest.mark.parametrize(("tilt", "yaw"), [(0.0, False), (20.0, False), (0.0, True)])
 def test_batched_allocation_is_the_full_enumeration_row_by_row(tilt: float, yaw: bool) -> None:
     alloc = ThrusterAllocation.from_params(ThrusterParams(tilt_deg=tilt), yaw=yaw)
+    if _openblas_core() != "Haswell":  # other kernels add the products in other orders
+        pytest.skip("the enumeration written with numpy's products is the kernel's to the bit "
+                    "on OpenBLAS's Haswell kernels")
     rng = np.random.default_rng(10)
     scale = [60.0, 8.0, 6.0, 2.0][:alloc.matrix.shape[0]]
     wrenches = rng.uniform(-1, 1, (600, len(scale))) * scale

@@ -42,7 +42,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from husky_gym.compiled import kernel, maximum, minimum
+from husky_gym.compiled import fma, kernel, maximum, minimum
 from husky_gym.robot.params import ThrusterParams
 
 N_THRUSTERS = 4
@@ -108,49 +108,35 @@ def _into_box(f: float, fmax: float) -> float:  # pragma: no cover - compiled
     return 0.0 if f < 0.0 else (fmax if f > fmax else f)
 
 
+# The products of the allocation, each in one fixed order of operations, so a row's rounding is
+# the same on every machine whatever BLAS numpy has: the orders OpenBLAS's x86-64 (Haswell)
+# kernels use for these sizes, so on those the results are numpy's matmul's to the bit
+# (tests/test_equivalent_forms.py). ``m`` is 3 or 4 (Fz, Mx, My[, Mz]).
 @kernel
-def _equal_share_rows(dot, equal_norm2, base0, base1, free,
-                      fmax, lo, hi):  # pragma: no cover - compiled
-    """Per row: the equal share c (the force all four EDFs would share, clipped to [0, fmax]),
-    the all-free forces ``base0 + c base1 + free`` clipped into the box (``_into_box``), and
-    the rows whose all-free forces lie outside [lo, hi]."""
-    n, k = free.shape
-    c = np.empty(n)
-    forces = np.empty((n, k))
-    out = np.zeros(n, np.bool_)
-    for i in range(n):
-        # equal_norm2 is 0 only for a layout whose EDFs cannot act on the wrench at all.
-        # c is never -0.0 (numpy's dot adds to +0.0), so min/max clip it as Python's would.
-        share = minimum(maximum(dot[i] / equal_norm2, 0.0), fmax) if equal_norm2 > 0.0 else 0.0
-        c[i] = share
-        for j in range(k):
-            f = base0[j] + share * base1[j] + free[i, j]
-            out[i] = out[i] or f < lo or f > hi
-            forces[i, j] = _into_box(f, fmax)
-    return c, forces, np.flatnonzero(out)
+def _gemv_entry(a, i, x):  # pragma: no cover - compiled
+    """Row i of the matrix a (rows, m) times x (m,), as a matrix-vector product rounds it."""
+    if x.shape[0] == 3:
+        return fma(a[i, 2], x[2], fma(a[i, 0], x[0], a[i, 1] * x[1]))
+    return (a[i, 0] * x[0] + a[i, 2] * x[2]) + (a[i, 1] * x[1] + a[i, 3] * x[3])
 
 
 @kernel
-def _candidate_rows(base0, base1, c, gained, fmax, lo, hi):  # pragma: no cover - compiled
-    """Every pattern's free forces ``base0 + c base1 + gained`` (rows, patterns, 4), clipped
-    into the box (``_into_box``), and whether
-    each candidate lay in [lo, hi] before: ``gained`` is the (rows, patterns x 4, 1) product
-    of the gains and the weighted request."""
-    rows = c.shape[0]
-    patterns, k = base0.shape
-    cand = np.empty((rows, patterns, k))
-    inside = np.empty((rows, patterns), np.bool_)
-    g = gained.reshape(rows, patterns, k)
-    for i in range(rows):
-        share = c[i]
-        for q in range(patterns):
-            out = False
-            for j in range(k):
-                f = base0[q, j] + share * base1[q, j] + g[i, q, j]
-                out = out | (f < lo) | (f > hi)
-                cand[i, q, j] = _into_box(f, fmax)
-            inside[i, q] = not out
-    return cand, inside
+def _dot(a, x):  # pragma: no cover - compiled
+    """a (m,) . x (m,), as a vector dot product rounds it: added in order."""
+    total = a[0] * x[0]
+    for k in range(1, x.shape[0]):
+        total += a[k] * x[k]
+    return total
+
+
+@kernel
+def _gemm_entry(a, i, b, j):  # pragma: no cover - compiled
+    """Entry (i, j) of a (rows, k) times the transpose of b (cols, k), as a matrix-matrix
+    product rounds it: fused multiply-adds in k order."""
+    total = a[i, 0] * b[j, 0]
+    for k in range(1, a.shape[1]):
+        total = fma(a[i, k], b[j, k], total)
+    return total
 
 
 @kernel
@@ -164,41 +150,63 @@ def _sum_of_squares(x0, x1, x2, x3, m):  # pragma: no cover - compiled
 
 
 @kernel
-def _best_rows(cand, inside, produced, pw, c, pw_norm2, box_scale,
-               tie_tol):  # pragma: no cover - compiled
-    """Per row the candidate in the box with the smallest wrench error, among those whose
-    error is within rounding of it (``tie_tol`` relative to the request's size) the one closest
-    to equal sharing (the first of equals): ``produced`` (rows, patterns, m) is each clipped
-    candidate's weighted wrench, ``pw`` (rows, m) the weighted request, ``pw_norm2`` its
-    squared norm. Four EDFs; m is 3 or 4."""
-    rows, patterns, k = cand.shape
-    m = pw.shape[1]
-    best = np.empty((rows, k))
+def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
+                   fmax, lo, hi, tie_tol):  # pragma: no cover - compiled
+    """Optimal forces (rows, 4) of the requests w (rows, m), row by row (see ``allocate``).
+
+    Per row: the weighted request pw = p w; the equal share c (clipped to [0, fmax]); the
+    all-free forces base0 + c base1 + K pw of pattern 0, which are the answer where they lie
+    in the box [lo, hi]. Otherwise every pattern's forces, clipped into the box
+    (``_into_box``); among the candidates that lay in the box, the smallest wrench error, and
+    among those within rounding of it (``tie_tol`` relative to the request's size) the one
+    closest to equal sharing, the first of equals. ``gain`` is (patterns x 4, m), ``base0``
+    and ``base1`` (patterns, 4)."""
+    rows, m = w.shape
+    patterns, k = base0.shape
+    forces = np.empty((rows, k))
+    pw = np.empty(m)
+    cand = np.empty((patterns, k))
     resid = np.empty(patterns)
+    error = np.zeros(4)
     for i in range(rows):
+        for r in range(m):
+            pw[r] = p[r] * w[i, r]
+        # equal_norm2 is 0 only for a layout whose EDFs cannot act on the wrench at all.
+        share = (minimum(maximum(_dot(equal_dir, pw) / equal_norm2, 0.0), fmax)
+                 if equal_norm2 > 0.0 else 0.0)
+        outside = False
+        for j in range(k):
+            f = base0[0, j] + share * base1[0, j] + _gemv_entry(gain, j, pw)
+            outside = outside or f < lo or f > hi
+            forces[i, j] = _into_box(f, fmax)
+        if not outside:  # the common case
+            continue
         least = np.inf
         for q in range(patterns):
-            if inside[i, q]:
-                e3 = produced[i, q, 3] - pw[i, 3] if m == 4 else 0.0
-                resid[q] = math.sqrt(_sum_of_squares(
-                    produced[i, q, 0] - pw[i, 0], produced[i, q, 1] - pw[i, 1],
-                    produced[i, q, 2] - pw[i, 2], e3, m))
-            else:
-                resid[q] = np.inf
+            inside = True
+            for j in range(k):
+                f = base0[q, j] + share * base1[q, j] + _gemv_entry(gain, q * k + j, pw)
+                inside = inside and not (f < lo or f > hi)
+                cand[q, j] = _into_box(f, fmax)
+            resid[q] = np.inf
+            if inside:
+                for r in range(m):
+                    error[r] = _gemm_entry(cand, q, weighted_b, r) - pw[r]
+                resid[q] = math.sqrt(_sum_of_squares(error[0], error[1], error[2], error[3],
+                                                     m))
             least = min(least, resid[q])
-        scale = math.sqrt(pw_norm2[i]) + box_scale
+        scale = math.sqrt(_dot(pw, pw)) + box_scale
         limit = least + tie_tol * maximum(scale, 1.0)
         pick, closest = 0, np.inf
-        share = c[i]
         for q in range(patterns):
             if resid[q] <= limit:
-                spread = _sum_of_squares(cand[i, q, 0] - share, cand[i, q, 1] - share,
-                                         cand[i, q, 2] - share, cand[i, q, 3] - share, 4)
+                spread = _sum_of_squares(cand[q, 0] - share, cand[q, 1] - share,
+                                         cand[q, 2] - share, cand[q, 3] - share, 4)
                 if spread < closest:
                     pick, closest = q, spread
         for j in range(k):
-            best[i, j] = cand[i, pick, j]
-    return best
+            forces[i, j] = cand[pick, j]
+    return forces
 
 
 class ThrusterAllocation:
@@ -392,33 +400,13 @@ class ThrusterAllocation:
 
     def _solve_rows(self, w: np.ndarray, tables: tuple) -> np.ndarray:
         """Optimal forces (N, 4) for a finite (N, m) float array, N >= 1, with entries at most
-        1e12 in size (``allocate`` scales larger ones down).
-
-        Each product is one BLAS call per row (numpy's stacked matmul), the call one row alone
-        would make; what lies between them is compiled (``_equal_share_rows``,
-        ``_candidate_rows``, ``_best_rows``) and works row by row: the rounding of a row does
-        not depend on N or on the other rows.
-        """
-        (p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
-         gain_free, base0_free, base1_free) = tables
-        fmax = self._fmax
-        pw = p * w
-        col = pw[:, :, None]
-        lo, hi = -self._box_tol, fmax + self._box_tol
-        # All four free (pattern 0): where it lies in the box it is the optimum, since it is
-        # optimal, and the closest to equal sharing, over all of R^4. The common case.
-        c, forces, rows = _equal_share_rows(np.matmul(equal_dir, col)[:, 0], equal_norm2,
-                                            base0_free, base1_free,
-                                            np.matmul(gain_free, col)[:, :, 0], fmax, lo, hi)
-        if rows.size == 0:
-            return forces
-        # The rest: every pattern's free forces, affine in (c, pw), for the rows left.
-        if rows.size < len(w):
-            pw, col, c = pw[rows], col[rows], c[rows]
-        cand, inside = _candidate_rows(base0, base1, c, np.matmul(gain, col), fmax, lo, hi)
-        forces[rows] = _best_rows(cand, inside, np.matmul(cand, weighted_b.T), pw, c,
-                                  np.matmul(pw[:, None, :], col)[:, 0, 0], box_scale, _TIE_TOL)
-        return forces
+        1e12 in size (``allocate`` scales larger ones down): one compiled pass, row by row
+        (``_allocate_rows``), so the rounding of a row does not depend on N or on the other
+        rows."""
+        p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1 = tables
+        return _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0,
+                              base1, self._fmax, -self._box_tol, self._fmax + self._box_tol,
+                              _TIE_TOL)
 
     def _priority_key(self, priority: object) -> _PriorityKey:
         p = _array("priority", priority, (self._m,))
@@ -459,9 +447,8 @@ class ThrusterAllocation:
         equal_dir = weighted_b @ np.ones(N_THRUSTERS)
         box_scale = self._fmax * float(np.abs(weighted_b).sum())
         gain = gain.reshape(n * N_THRUSTERS, self._m)
-        # Views of pattern 0 (all free), which allocate() tries first.
-        tables = (p, weighted_b, equal_dir, float(equal_dir @ equal_dir),
-                  box_scale, gain, base0, base1, gain[:N_THRUSTERS], base0[0], base1[0])
+        tables = (p, weighted_b, equal_dir, float(equal_dir @ equal_dir), box_scale, gain, base0,
+                  base1)
         if len(self._cache) >= 16:
             self._cache.clear()
         self._cache[p_key] = tables
