@@ -58,6 +58,7 @@ _CONTROLLED_ROWS_YAW = (2, 3, 4, 5)
 # (all free) is the unconstrained solution that allocate() tries before the rest.
 _FREE, _LOW, _HIGH = 0, 1, 2
 _PATTERNS = np.array(list(itertools.product((_FREE, _LOW, _HIGH), repeat=N_THRUSTERS)))
+_FREE_IN_PATTERN = _PATTERNS == _FREE  # (81, 4)
 
 # Relative tolerances: rounding in the 4-variable solves is ~1e-15, these sit well above it and
 # well below anything a caller can measure.
@@ -151,7 +152,7 @@ def _sum_of_squares(x0, x1, x2, x3, m):  # pragma: no cover - compiled
 
 @kernel
 def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
-                   fmax, lo, hi, tie_tol):  # pragma: no cover - compiled
+                   free, fmax, lo, hi, tie_tol):  # pragma: no cover - compiled
     """Optimal forces (rows, 4) of the requests w (rows, m), row by row (see ``allocate``).
 
     Per row: the weighted request pw = p w; the equal share c (clipped to [0, fmax]); the
@@ -160,7 +161,7 @@ def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, ba
     (``_into_box``); among the candidates that lay in the box, the smallest wrench error, and
     among those within rounding of it (``tie_tol`` relative to the request's size) the one
     closest to equal sharing, the first of equals. ``gain`` is (patterns x 4, m), ``base0``
-    and ``base1`` (patterns, 4)."""
+    and ``base1`` (patterns, 4), ``free`` (patterns, 4) which forces each pattern leaves free."""
     rows, m = w.shape
     patterns, k = base0.shape
     forces = np.empty((rows, k))
@@ -183,12 +184,18 @@ def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, ba
             continue
         least = np.inf
         for q in range(patterns):
+            resid[q] = np.inf  # a candidate outside the box is never picked
             inside = True
             for j in range(k):
-                f = base0[q, j] + share * base1[q, j] + _gemv_entry(gain, q * k + j, pw)
-                inside = inside and not (f < lo or f > hi)
+                f = base0[q, j] + share * base1[q, j]
+                # A force held at a bound has a zero gain row: its product is +-0, which
+                # changes no sum but an exact -0.0, and this one is never -0.0.
+                if free[q, j]:
+                    f += _gemv_entry(gain, q * k + j, pw)
+                if f < lo or f > hi:
+                    inside = False
+                    break
                 cand[q, j] = _into_box(f, fmax)
-            resid[q] = np.inf
             if inside:
                 for r in range(m):
                     error[r] = _gemm_entry(cand, q, weighted_b, r) - pw[r]
@@ -405,8 +412,8 @@ class ThrusterAllocation:
         rows."""
         p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1 = tables
         return _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0,
-                              base1, self._fmax, -self._box_tol, self._fmax + self._box_tol,
-                              _TIE_TOL)
+                              base1, _FREE_IN_PATTERN, self._fmax, -self._box_tol,
+                              self._fmax + self._box_tol, _TIE_TOL)
 
     def _priority_key(self, priority: object) -> _PriorityKey:
         p = _array("priority", priority, (self._m,))
