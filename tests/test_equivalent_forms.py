@@ -87,11 +87,17 @@ def _fma(a: float, b: float, c: float) -> float:
 
 
 def _products(m: int, rng: np.random.Generator, rows: int = 300):
-    """Random operands of the allocation's three products: (a (rows, m), x (m,)) for the
-    matrix-vector entries and the dot products, (c (rows, 4), b (m, 4)) for the matrix-matrix
-    ones."""
+    """Random operands of the allocation's three products, a third of the values signed zeros:
+    (a (rows, m), x (m,)) for the matrix-vector entries and the dot products, (c (rows, 4),
+    b (m, 4)) for the matrix-matrix ones."""
+    def with_zeros(v: np.ndarray) -> np.ndarray:
+        zero = rng.random(v.shape) < 0.3
+        v[zero] = np.where(rng.random(zero.sum()) < 0.5, 0.0, -0.0)
+        return v
+
     a = rng.normal(size=(rows, m)) * 10.0 ** rng.integers(-3, 3, (rows, m))
-    return a, rng.normal(size=m) * 30.0, rng.uniform(0, 20, (rows, 4)), rng.normal(size=(m, 4))
+    return (with_zeros(a), with_zeros(rng.normal(size=m) * 30.0),
+            with_zeros(rng.uniform(0, 20, (rows, 4))), with_zeros(rng.normal(size=(m, 4))))
 
 
 @pytest.mark.parametrize("m", [3, 4])
@@ -99,18 +105,18 @@ def test_allocation_products_round_in_their_stated_order(m: int) -> None:
     a, x, c, b = _products(m, np.random.default_rng(12))
     for i, row in enumerate(a.tolist()):
         t = [r * v for r, v in zip(row, x.tolist())]
-        gemv = (_fma(row[2], x[2], _fma(row[0], x[0], t[1])) if m == 3
-                else (t[0] + t[2]) + (t[1] + t[3]))
-        assert _gemv_entry(a, i, x) == gemv
-        dot = t[0]
-        for v in t[1:]:
+        gemv = (_fma(row[2], x[2], _fma(row[0], x[0], _fma(row[1], x[1], 0.0))) if m == 3
+                else 0.0 + ((t[0] + t[2]) + (t[1] + t[3])))
+        assert _bits(_gemv_entry(a, i, x), gemv)
+        dot = 0.0
+        for v in t:
             dot += v
-        assert _dot(a[i], x) == dot
+        assert _bits(_dot(a[i], x), dot)
         for j in range(m):
-            gemm = c[i, 0] * b[j, 0]
-            for k in range(1, 4):
+            gemm = 0.0
+            for k in range(4):
                 gemm = _fma(c[i, k], b[j, k], gemm)
-            assert _gemm_entry(c, i, b, j) == gemm
+            assert _bits(_gemm_entry(c, i, b, j), gemm)
 
 
 def _openblas_core() -> str | None:

@@ -112,20 +112,21 @@ def _into_box(f: float, fmax: float) -> float:  # pragma: no cover - compiled
 # The products of the allocation, each in one fixed order of operations, so a row's rounding is
 # the same on every machine whatever BLAS numpy has: the orders OpenBLAS's x86-64 (Haswell)
 # kernels use for these sizes, so on those the results are numpy's matmul's to the bit
-# (tests/test_equivalent_forms.py). ``m`` is 3 or 4 (Fz, Mx, My[, Mz]).
+# (tests/test_equivalent_forms.py). Like BLAS they accumulate onto +0.0, so a sum of zeros is
+# +0.0, never -0.0. ``m`` is 3 or 4 (Fz, Mx, My[, Mz]).
 @kernel
 def _gemv_entry(a, i, x):  # pragma: no cover - compiled
     """Row i of the matrix a (rows, m) times x (m,), as a matrix-vector product rounds it."""
     if x.shape[0] == 3:
-        return fma(a[i, 2], x[2], fma(a[i, 0], x[0], a[i, 1] * x[1]))
-    return (a[i, 0] * x[0] + a[i, 2] * x[2]) + (a[i, 1] * x[1] + a[i, 3] * x[3])
+        return fma(a[i, 2], x[2], fma(a[i, 0], x[0], fma(a[i, 1], x[1], 0.0)))
+    return 0.0 + ((a[i, 0] * x[0] + a[i, 2] * x[2]) + (a[i, 1] * x[1] + a[i, 3] * x[3]))
 
 
 @kernel
 def _dot(a, x):  # pragma: no cover - compiled
     """a (m,) . x (m,), as a vector dot product rounds it: added in order."""
-    total = a[0] * x[0]
-    for k in range(1, x.shape[0]):
+    total = 0.0
+    for k in range(x.shape[0]):
         total += a[k] * x[k]
     return total
 
@@ -134,8 +135,8 @@ def _dot(a, x):  # pragma: no cover - compiled
 def _gemm_entry(a, i, b, j):  # pragma: no cover - compiled
     """Entry (i, j) of a (rows, k) times the transpose of b (cols, k), as a matrix-matrix
     product rounds it: fused multiply-adds in k order."""
-    total = a[i, 0] * b[j, 0]
-    for k in range(1, a.shape[1]):
+    total = 0.0
+    for k in range(a.shape[1]):
         total = fma(a[i, k], b[j, k], total)
     return total
 
