@@ -36,13 +36,21 @@ def servo_power(torque_nm: np.ndarray, velocity_rad_s: np.ndarray,
     """
     torque = np.asarray(torque_nm, dtype=np.float64)
     joints = torque.shape[-1]
+    k_t, resistance, idle_w, supply_v = servo_power_constants(servo, joints)
     power = _servo_power_rows(torque.reshape(-1, joints),
                               np.asarray(velocity_rad_s, dtype=np.float64).reshape(-1, joints),
-                              float(servo.torque_constant_nm_per_a),
-                              float(servo.winding_resistance_ohm),
-                              float(servo.supply_voltage_v * servo.idle_current_a * joints))
+                              k_t, resistance, idle_w)
     power = power.reshape(torque.shape[:-1])
-    return power, power / servo.supply_voltage_v
+    return power, power / supply_v
+
+
+def servo_power_constants(servo: ServoParams, joints: int) -> tuple[float, float, float, float]:
+    """What ``servo_power`` reads of the servos' parameters for ``joints`` servos: the torque
+    constant (N m / A), the winding resistance (ohm), the idle draw of all of them (W) and the
+    supply voltage (V)."""
+    return (float(servo.torque_constant_nm_per_a), float(servo.winding_resistance_ohm),
+            float(servo.supply_voltage_v * servo.idle_current_a * joints),
+            float(servo.supply_voltage_v))
 
 
 @kernel

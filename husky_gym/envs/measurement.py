@@ -12,14 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from husky_gym.compiled import kernel
 from husky_gym.control.protocol import BalanceInput
-from husky_gym.control.roll_pid import support_lean_of_motion
-from husky_gym.dynamics.energy import servo_power
-from husky_gym.dynamics.friction import (
-    ConeMetricParams,
-    ConeMetrics,
-    cone_metrics_of_magnitudes,
-)
+from husky_gym.control.roll_pid import _support_leans
+from husky_gym.dynamics.energy import _servo_power_rows, servo_power_constants
+from husky_gym.dynamics.friction import ConeMetricParams, ConeMetrics, _cone_rows
 from husky_gym.robot.params import ServoParams
 from husky_gym.sim.batch import SimReading
 
@@ -85,20 +82,49 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
     """
     # The inputs are not checked here: the reading's shapes are fixed, its tangential forces
     # are magnitudes, and the step replaces a diverged robot's row with its last finite one.
-    cone = cone_metrics_of_magnitudes(reading.foot_normal, reading.foot_tangential,
-                                      reading.foot_velocities, mu[:, None], cone_params)
-    roll_error, roll_error_rate = support_lean_of_motion(
-        reading.com_position, reading.com_velocity, reading.foot_positions,
-        reading.foot_velocities, stance)
-    path = np.zeros((len(mu), 2))
-    if on_path:
-        path[:, 0] = reading.trunk_position[:, 1]
-        path[:, 1] = reading.trunk_rpy[:, 2]
-    power, current = servo_power(reading.joint_torques, reading.joint_velocities, servo)
-    return Measurement(sim=reading, cone=cone, roll_error=roll_error,
-                       roll_error_rate=roll_error_rate, path=path, gait_phase=gait_phase,
-                       stance=stance, thrust_fraction=reading.thrust / max_thrust_n,
+    c, r = cone_params, reading
+    (in_contact, utilisation, slip, cost, violation, roll_error, roll_error_rate, power,
+     current, path, thrust_fraction) = _measured_rows(
+        r.foot_normal, r.foot_tangential, r.foot_velocities, mu[:, None],
+        float(c.min_normal_n), float(c.utilisation_margin), float(c.slip_speed_ref_mps),
+        float(c.violation_utilisation), float(c.violation_slip_mps), r.com_position,
+        r.com_velocity, r.foot_positions, stance, r.joint_torques, r.joint_velocities,
+        *servo_power_constants(servo, r.joint_torques.shape[1]), r.thrust, float(max_thrust_n),
+        r.trunk_position, r.trunk_rpy, on_path)
+    return Measurement(sim=reading,
+                       cone=ConeMetrics(in_contact, utilisation, slip, cost, violation),
+                       roll_error=roll_error, roll_error_rate=roll_error_rate, path=path,
+                       gait_phase=gait_phase, stance=stance, thrust_fraction=thrust_fraction,
                        servo_power_w=power, servo_current_a=current)
+
+
+@kernel
+def _measured_rows(normal, tangential, foot_velocity, mu, min_normal, margin, slip_ref,
+                   violation_u, violation_slip, com, com_velocity, feet, stance, torque,
+                   joint_velocity, torque_constant, resistance, idle_w, supply_v, thrust,
+                   max_thrust, trunk_position, trunk_rpy, on_path):  # pragma: no cover
+    """What ``measure`` derives, in one compiled call: the cone metrics
+    (``cone_metrics_of_magnitudes``), the support lean and its rate
+    (``support_lean_of_motion``), the servos' power and current (``servo_power``), the path
+    pose and the thrust fractions."""
+    n = normal.shape[0]
+    in_contact, utilisation, slip, cost, violation = _cone_rows(
+        normal, tangential, foot_velocity, mu, min_normal, margin, slip_ref, violation_u,
+        violation_slip)
+    lean, lean_rate = _support_leans(com, com_velocity, feet, foot_velocity, stance)
+    power = _servo_power_rows(torque, joint_velocity, torque_constant, resistance, idle_w)
+    current = np.empty(n)
+    path = np.zeros((n, 2))
+    fraction = np.empty(thrust.shape)
+    for i in range(n):
+        current[i] = power[i] / supply_v
+        if on_path:
+            path[i, 0] = trunk_position[i, 1]
+            path[i, 1] = trunk_rpy[i, 2]
+        for k in range(thrust.shape[1]):
+            fraction[i, k] = thrust[i, k] / max_thrust
+    return (in_contact, utilisation, slip, cost, violation, lean, lean_rate, power, current,
+            path, fraction)
 
 
 def _merge(new: object, old: object, keep: np.ndarray) -> object:
