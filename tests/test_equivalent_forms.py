@@ -260,6 +260,43 @@ def test_observation_clip_is_np_clip(on_path: bool) -> None:
     assert _bits(layout.clip(wide), np.clip(wide, layout.low, layout.high))
 
 
+def _former_observation(m, previous_action, layout, noise, speed_command):
+    """The observation as first written: the groups concatenated, noise added, clipped."""
+    s = m.sim
+    phase = 2.0 * np.pi * m.gait_phase
+    parts = [s.gravity_body, s.trunk_rpy[:, :2], s.angvel_body, s.linvel_body,
+             s.joint_positions, s.joint_velocities, np.sin(phase)[:, None],
+             np.cos(phase)[:, None], m.cone.in_contact, m.thrust_fraction, previous_action]
+    if "path" in layout.structure:
+        parts.append(m.path)
+    if "speed_command" in layout.structure:
+        parts.append(speed_command[:, None])
+    obs = np.concatenate(parts, axis=1, dtype=np.float64)
+    if noise is not None:
+        obs = obs + noise
+    return np.minimum(np.maximum(obs, layout.low), layout.high)
+
+
+@pytest.mark.parametrize("env_id", ["HuskyNarrowPathSpeed-v0", "HuskyWalk-v1",
+                                    "HuskyNarrowPath-v1"])
+def test_observation_is_the_groups_concatenated_and_clipped(env_id: str) -> None:
+    env = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point")
+    env.reset(seed=2)
+    rng = np.random.default_rng(6)
+    batch = env.unwrapped.batch
+    for _ in range(30):
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
+        m, previous = batch.measured, batch.state.previous_action
+        previous[1, 0] = -0.0  # a signed zero passes through
+        noise = rng.normal(0.0, 30.0, (4, batch.layout.size))  # wide: the clip acts
+        noise[2, ::5] = np.nan
+        speed = batch.state.speed_command
+        for n in (None, noise):
+            assert _bits(signals.observation(m, previous, batch.layout, n, speed),
+                         _former_observation(m, previous, batch.layout, n, speed))
+    env.close()
+
+
 # -- sim adapter -------------------------------------------------------------------------------
 
 def _contacts_vectorised(sim: HuskySim):

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from husky_gym.compiled import kernel
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement
@@ -34,17 +34,63 @@ def observation(m: Measurement, previous_action: np.ndarray, layout: Observation
     ``speed_command`` (N,) m/s where the layout has it."""
     s = m.sim
     phase = 2.0 * np.pi * m.gait_phase
-    parts = [s.gravity_body, s.trunk_rpy[:, :2], s.angvel_body, s.linvel_body,
-             s.joint_positions, s.joint_velocities, np.sin(phase)[:, None],
-             np.cos(phase)[:, None], m.cone.in_contact, m.thrust_fraction, previous_action]
-    if "path" in layout.structure:
-        parts.append(m.path)
-    if "speed_command" in layout.structure:
-        parts.append(speed_command[:, None])
-    obs = np.concatenate(parts, axis=1, dtype=np.float64)
-    if noise is not None:
-        obs = obs + noise
-    return layout.clip(obs)
+    none = np.empty((0, 0))
+    return _observation_rows(
+        s.gravity_body, s.trunk_rpy, s.angvel_body, s.linvel_body, s.joint_positions,
+        s.joint_velocities, np.sin(phase), np.cos(phase), m.cone.in_contact, m.thrust_fraction,
+        previous_action, m.path if "path" in layout.structure else none,
+        speed_command[:, None] if "speed_command" in layout.structure else none,
+        none if noise is None else noise, layout.low, layout.high)
+
+
+@kernel
+def _put(out, i, col, value, noise, low, high):  # pragma: no cover - compiled
+    """Observation entry (i, col): the value, plus its noise where there is some, clipped to
+    [low, high] as ``ObservationLayout.clip`` does; the next column."""
+    v = value + noise[i, col] if noise.shape[0] else value
+    out[i, col] = minimum(maximum(v, low[col]), high[col])
+    return col + 1
+
+
+@kernel
+def _observation_rows(gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase, cos_phase,
+                      contact, thrust, previous, path, speed, noise, low,
+                      high):  # pragma: no cover - compiled
+    """The observation rows in the order of ``observation_groups``: each group's values (roll
+    and pitch of ``rpy``; contacts as 0 / 1), ``path`` and ``speed`` only where not empty."""
+    n = gravity.shape[0]
+    size = (13 + joint_q.shape[1] + joint_v.shape[1] + contact.shape[1] + thrust.shape[1]
+            + previous.shape[1] + path.shape[1] + speed.shape[1])
+    if size != low.shape[0]:
+        raise ValueError("the observation's groups do not fill its layout")
+    out = np.empty((n, size))
+    for i in range(n):
+        col = 0
+        for j in range(3):
+            col = _put(out, i, col, gravity[i, j], noise, low, high)
+        for j in range(2):
+            col = _put(out, i, col, rpy[i, j], noise, low, high)
+        for j in range(3):
+            col = _put(out, i, col, angvel[i, j], noise, low, high)
+        for j in range(3):
+            col = _put(out, i, col, linvel[i, j], noise, low, high)
+        for j in range(joint_q.shape[1]):
+            col = _put(out, i, col, joint_q[i, j], noise, low, high)
+        for j in range(joint_v.shape[1]):
+            col = _put(out, i, col, joint_v[i, j], noise, low, high)
+        col = _put(out, i, col, sin_phase[i], noise, low, high)
+        col = _put(out, i, col, cos_phase[i], noise, low, high)
+        for j in range(contact.shape[1]):
+            col = _put(out, i, col, 1.0 if contact[i, j] else 0.0, noise, low, high)
+        for j in range(thrust.shape[1]):
+            col = _put(out, i, col, thrust[i, j], noise, low, high)
+        for j in range(previous.shape[1]):
+            col = _put(out, i, col, previous[i, j], noise, low, high)
+        for j in range(path.shape[1]):
+            col = _put(out, i, col, path[i, j], noise, low, high)
+        for j in range(speed.shape[1]):
+            col = _put(out, i, col, speed[i, j], noise, low, high)
+    return out
 
 
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
