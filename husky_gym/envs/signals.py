@@ -44,12 +44,11 @@ def observation(m: Measurement, previous_action: np.ndarray, layout: Observation
 
 
 @kernel
-def _put(out, i, col, value, noise, low, high):  # pragma: no cover - compiled
-    """Observation entry (i, col): the value, plus its noise where there is some, clipped to
-    [low, high] as ``ObservationLayout.clip`` does; the next column."""
-    v = value + noise[i, col] if noise.shape[0] else value
-    out[i, col] = minimum(maximum(v, low[col]), high[col])
-    return col + 1
+def _copy_row(out, i, col, values):  # pragma: no cover - compiled
+    """Row i of values (N, k) into out[i, col:col + k]; the next column."""
+    for j in range(values.shape[1]):
+        out[i, col + j] = values[i, j]
+    return col + values.shape[1]
 
 
 @kernel
@@ -57,7 +56,9 @@ def _observation_rows(gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase,
                       contact, thrust, previous, path, speed, noise, low,
                       high):  # pragma: no cover - compiled
     """The observation rows in the order of ``observation_groups``: each group's values (roll
-    and pitch of ``rpy``; contacts as 0 / 1), ``path`` and ``speed`` only where not empty."""
+    and pitch of ``rpy``; contacts as 0 / 1), ``path`` and ``speed`` only where not empty,
+    plus ``noise`` where not empty, clipped to [low, high] as ``ObservationLayout.clip``
+    does."""
     n = gravity.shape[0]
     size = (13 + joint_q.shape[1] + joint_v.shape[1] + contact.shape[1] + thrust.shape[1]
             + previous.shape[1] + path.shape[1] + speed.shape[1])
@@ -65,31 +66,23 @@ def _observation_rows(gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase,
         raise ValueError("the observation's groups do not fill its layout")
     out = np.empty((n, size))
     for i in range(n):
-        col = 0
-        for j in range(3):
-            col = _put(out, i, col, gravity[i, j], noise, low, high)
-        for j in range(2):
-            col = _put(out, i, col, rpy[i, j], noise, low, high)
-        for j in range(3):
-            col = _put(out, i, col, angvel[i, j], noise, low, high)
-        for j in range(3):
-            col = _put(out, i, col, linvel[i, j], noise, low, high)
-        for j in range(joint_q.shape[1]):
-            col = _put(out, i, col, joint_q[i, j], noise, low, high)
-        for j in range(joint_v.shape[1]):
-            col = _put(out, i, col, joint_v[i, j], noise, low, high)
-        col = _put(out, i, col, sin_phase[i], noise, low, high)
-        col = _put(out, i, col, cos_phase[i], noise, low, high)
+        col = _copy_row(out, i, 0, gravity)
+        out[i, col], out[i, col + 1] = rpy[i, 0], rpy[i, 1]
+        col = _copy_row(out, i, col + 2, angvel)
+        col = _copy_row(out, i, col, linvel)
+        col = _copy_row(out, i, col, joint_q)
+        col = _copy_row(out, i, col, joint_v)
+        out[i, col], out[i, col + 1] = sin_phase[i], cos_phase[i]
+        col += 2
         for j in range(contact.shape[1]):
-            col = _put(out, i, col, 1.0 if contact[i, j] else 0.0, noise, low, high)
-        for j in range(thrust.shape[1]):
-            col = _put(out, i, col, thrust[i, j], noise, low, high)
-        for j in range(previous.shape[1]):
-            col = _put(out, i, col, previous[i, j], noise, low, high)
-        for j in range(path.shape[1]):
-            col = _put(out, i, col, path[i, j], noise, low, high)
-        for j in range(speed.shape[1]):
-            col = _put(out, i, col, speed[i, j], noise, low, high)
+            out[i, col + j] = 1.0 if contact[i, j] else 0.0
+        col = _copy_row(out, i, col + contact.shape[1], thrust)
+        col = _copy_row(out, i, col, previous)
+        col = _copy_row(out, i, col, path)
+        _copy_row(out, i, col, speed)
+        for j in range(size):
+            v = out[i, j] + noise[i, j] if noise.shape[0] else out[i, j]
+            out[i, j] = minimum(maximum(v, low[j]), high[j])
     return out
 
 
