@@ -367,7 +367,7 @@ class ThrusterAllocation:
         larger than 1e12 in any component are scaled down uniformly first (at that size the box
         is below rounding next to the request, so only its direction can matter). The all-free
         solution is computed for every row; only the rows it leaves outside the box go through
-        the enumeration, all of them at once.
+        the enumeration (one compiled pass over the rows, ``_allocate_rows``).
 
         Rows are independent: row k of the result is, to the bit, the result for row k alone.
         """
