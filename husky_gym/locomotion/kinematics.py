@@ -177,7 +177,8 @@ def _wrapped(angle: float) -> float:  # pragma: no cover - compiled
 def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, half, lower,
                   upper, arc_ca, arc_cb, arc_r, arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs,
                   arc_dk):  # pragma: no cover - compiled
-    """``LegKinematics._project`` target by target.
+    """The nearest reachable point of each target p (n, 3) [m]: in-range joints (n, 3) [rad]
+    and whether the target itself was reachable (n,); see ``LegKinematics.inverse``.
 
     With the foot at planar point (a, b) = (w, -x) and hf, the squared distance is
     (x_f - x)^2 + (w - c)^2 + r^2 - c^2, c = r cos(hf - theta), theta the target's plane angle.
