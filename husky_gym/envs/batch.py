@@ -43,6 +43,9 @@ _GAIT_SCHEDULE_S = 3600.0  # the gait runs far past any episode; truncation ends
 # the landings' centres stay (a point foot's radius).
 CAPTURE_FRACTION = 0.5
 CAPTURE_EDGE_MARGIN_M = 0.015
+# The sim's setter of each randomised scale (the beam's width is set as a width).
+_SCALE_SETTERS = {"friction": "set_friction_scale", "trunk_mass": "set_trunk_mass_scale",
+                  "thrust_gain": "set_thrust_gain", "servo_gain": "set_servo_gain_scale"}
 
 
 @kernel
@@ -189,24 +192,17 @@ class HuskyBatch:
     def _randomise(self, mask: np.ndarray) -> None:
         """Draw the masked robots' model parameters, each from its own generator in a fixed
         order, and write them to their models."""
-        cfg = self.config
         drawn = {name: np.ones(self.n) for name, _, _ in self._draws}
         for i in np.flatnonzero(mask).tolist():
             rng = self.rngs[i]
             for name, low, high in self._draws:
                 drawn[name][i] = rng.uniform(low, high)
         sim = self.sim
-        # A scale fixed at 1 leaves the model as compiled: nothing to write.
-        if cfg.friction_range != (1.0, 1.0):
-            sim.set_friction_scale(drawn["friction"], mask)
-        if "beam_width" in drawn:
-            sim.set_beam_width(self.beam_width * drawn["beam_width"], mask)
-        if cfg.trunk_mass_range != (1.0, 1.0):
-            sim.set_trunk_mass_scale(drawn["trunk_mass"], mask)
-        if cfg.thrust_gain_range != (1.0, 1.0):
-            sim.set_thrust_gain(drawn["thrust_gain"], mask)
-        if cfg.servo_gain_range != (1.0, 1.0):
-            sim.set_servo_gain_scale(drawn["servo_gain"], mask)
+        for name, low, high in self._draws:
+            if name == "beam_width":  # the robot's (curriculum) width, scaled
+                sim.set_beam_width(self.beam_width * drawn[name], mask)
+            elif (low, high) != (1.0, 1.0):  # a scale fixed at 1 leaves the compiled model
+                getattr(sim, _SCALE_SETTERS[name])(drawn[name], mask)
         if self.captures:
             robots = np.flatnonzero(mask)
             self._reach[robots] = np.maximum(
