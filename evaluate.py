@@ -5,7 +5,7 @@
         --envs HuskyNarrowPath-v1 --episodes 20 --out results/eval
 """
 
-from husky_gym.training.evaluate_cli import main
+from husky_gym.evaluation.cli import main
 
 if __name__ == "__main__":
     main()

@@ -4,7 +4,7 @@
     MUJOCO_GL=egl python docs/make_media.py --figures   # figures only
 
 GIFs: one seeded episode per latest id, rendered by the env's tracking camera and written by
-evaluate.py's video writer (``husky_gym.training.evaluation.video``). Figures: evaluate.py's
+evaluate.py's video writer (``husky_gym.evaluation.video``). Figures: evaluate.py's
 plotting code, the comparison from the published 100-episode table (``docs/data``), the traces
 from one fresh showcase episode per policy.
 """
@@ -42,7 +42,7 @@ def gif(path: Path, env_id: str, policy_name: str, seed: int, seconds: float,
 
     import husky_gym  # noqa: F401
     from husky_gym import policies
-    from husky_gym.training.evaluation import EnvSpec, env_kwargs_for
+    from husky_gym.evaluation import EnvSpec, env_kwargs_for
 
     kwargs = env_kwargs_for(policy_name, EnvSpec(env_id, NOMINAL if "Push" in env_id else {}))
     env = gym.make(env_id, render_mode="rgb_array", width=size[0], height=size[1], **kwargs)
@@ -68,7 +68,7 @@ def gif(path: Path, env_id: str, policy_name: str, seed: int, seconds: float,
 
 
 def comparison() -> None:
-    from husky_gym.training.evaluation import plot_comparison, wilson_interval
+    from husky_gym.evaluation import plot_comparison, wilson_interval
 
     data = json.loads((DOCS / "data" / "push_v1_100_episodes.json").read_text())
     n = data["episodes"]
@@ -84,7 +84,7 @@ def comparison() -> None:
 
 
 def traces() -> None:
-    from husky_gym.training.evaluation import EnvSpec, record_showcase
+    from husky_gym.evaluation import EnvSpec, record_showcase
 
     spec = EnvSpec("HuskyNarrowPathPush-v1", NOMINAL)
     with tempfile.TemporaryDirectory() as tmp:

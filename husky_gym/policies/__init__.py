@@ -13,7 +13,7 @@ from husky_gym.policies.base import Policy
 from husky_gym.policies.baselines import OpenLoopPolicy, RollPIDPolicy, StabilizePolicy
 from husky_gym.policies.erg import GovernedPolicy
 from husky_gym.policies.mpc import MPCPolicy, SteppingMPCPolicy
-from husky_gym.policies.shipped import shipped_agents
+from husky_gym.runs import shipped_agents
 
 BASELINES: dict[str, Callable[[gym.Env], Policy]] = {
     OpenLoopPolicy.name: OpenLoopPolicy,

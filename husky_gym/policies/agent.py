@@ -1,7 +1,7 @@
 """Trained stable-baselines3 and SBX agents behind the policy interface, with their VecNormalize
 stats.
 
-``AgentPolicy.load(path, env)`` accepts a shipped agent's name (``husky_gym.policies.shipped``),
+``AgentPolicy.load(path, env)`` accepts a shipped agent's name (``husky_gym.runs.shipped_agents``),
 a run folder (its best model if present, else the final one) or a model zip; the observation
 statistics saved beside the model are applied to every observation, as during training.
 
@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import pickle
-import re
 import warnings
 import zipfile
 from dataclasses import dataclass
@@ -31,15 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from husky_gym.policies.shipped import resolve
-
-_MODEL_FILES = ("best_model.zip", "model.zip")
-# What a stable-baselines3 model zip holds: the data and the torch policy's weights (an SBX zip
-# keeps its JAX parameters in the data).
-_SB3_MEMBERS = ("data", "policy.pth")
-_SBX_POLICY_MODULES = {"sbx.sac.policies": "sac", "sbx.tqc.policies": "tqc",
-                       "sbx.crossq.policies": "crossq"}
-_RUN_NAME_RE = re.compile(r"(.+)_\d+$")
+from husky_gym import runs
 
 # EnvConfig fields that evaluation varies on purpose; any other difference warns.
 _EVALUATION_KWARGS = frozenset({
@@ -78,110 +69,20 @@ def _is_evaluation_kwarg(name: str) -> bool:
             or name.endswith("_weight") or name.startswith("curriculum_"))
 
 
-def run_folder(path: Path) -> Path:
-    """The run folder of a run folder or of a model zip inside one (checkpoints/ included)."""
-    if path.is_dir():
-        return path
-    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
-
-
-def _check_zip(path: Path) -> None:
-    """A ValueError naming ``path`` unless it is a zip file holding a stable-baselines3 model."""
-    if not path.is_file():
-        raise ValueError(f"model {path}: no such file; a policy path must be a run folder or "
-                         "a model .zip")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            members = archive.namelist()
-    except (zipfile.BadZipFile, EOFError, OSError) as err:
-        raise ValueError(f"model {path} is corrupt or truncated: not a readable zip file "
-                         f"({err})") from err
-    if _sbx_algo(path) is not None:  # SBX keeps everything in its data
-        return
-    missing = [m for m in _SB3_MEMBERS if m not in members]
-    if missing:
-        shown = members[:10] + (["..."] if len(members) > 10 else [])
-        raise ValueError(f"model {path} is a zip file but not a stable-baselines3 model: it "
-                         f"lacks {' and '.join(map(repr, missing))} (it holds {shown})")
-
-
-def _sbx_algo(path: Path) -> str | None:
-    """"sac", "tqc" or "crossq" for an SBX model zip (its data names the policy's module),
-    None for any other zip."""
-    import json
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-        module = data["policy_class"]["__module__"]
-    except (KeyError, TypeError, ValueError, OSError, zipfile.BadZipFile, EOFError):
-        return None
-    return _SBX_POLICY_MODULES.get(module)
-
-
 def _model_classes(path: Path) -> list[type]:
-    """The classes that may load the model zip ``path``: its SBX class, else SB3's PPO and SAC
-    (SAC also loads ResidualSAC's zips)."""
-    algo = _sbx_algo(path)
+    """The classes that may load the model zip ``path`` for acting: its SBX class, else SB3's
+    PPO and SAC (SAC also loads ResidualSAC's zips; the residual options shape training only)."""
+    algo = runs.sbx_algo(path)
     if algo is None:
         from stable_baselines3 import PPO, SAC
 
         return [PPO, SAC]
-    from husky_gym.training import hyperparams as hp
-
-    return [hp.algo_class(algo, "sbx")]
-
-
-def _resolve(path: Path) -> tuple[Path, Path | None]:
-    """Model zip and its statistics file (or None) for a run folder or a zip."""
-    if path.is_dir():
-        for model, stats in (("best_model.zip", "best_vecnormalize.pkl"),
-                             ("model.zip", "vecnormalize.pkl")):
-            if (path / model).is_file():
-                stats_path = path / stats
-                return path / model, stats_path if stats_path.is_file() else None
-        held = sorted(p.name for p in path.iterdir())
-        shown = held[:10] + (["..."] if len(held) > 10 else [])
-        raise ValueError(f"run folder {path} holds no model: expected best_model.zip or "
-                         f"model.zip in it (it holds {shown or 'nothing'})")
-    if path.suffix != ".zip":
-        raise ValueError(f"a policy path must be a run folder or a model .zip, got {path}")
-    _check_zip(path)
-    from husky_gym.training.trainer import vecnormalize_for
-
-    return path, vecnormalize_for(path)
-
-
-def training_env_kwargs(path: str | Path) -> dict[str, Any]:
-    """The env kwargs a run was trained with (its config.yml), {} for a zip outside a run."""
-    kwargs = _recorded_env_kwargs(run_folder(resolve(path)))
-    return {} if kwargs is None else kwargs
-
-
-def _recorded_env_kwargs(run: Path) -> dict[str, Any] | None:
-    config = run / "config.yml"
-    if not config.is_file():
-        return None
-    import yaml
-
-    return dict((yaml.safe_load(config.read_text()) or {}).get("env_kwargs") or {})
-
-
-def trained_env_id(path: str | Path) -> str | None:
-    """The env id a run was trained on: its args.yml, else the folder name ``<env>_<n>`` when
-    that is a registered id, else None."""
-    run = run_folder(resolve(path))
-    args = run / "args.yml"
-    if args.is_file():
-        import yaml
-
-        env = (yaml.safe_load(args.read_text()) or {}).get("env")
-        if env:
-            return str(env)
-    m = _RUN_NAME_RE.fullmatch(run.name)
-    if m and m.group(1) in gym.registry:
-        return m.group(1)
-    return None
+    try:
+        import sbx
+    except ImportError as err:
+        raise ValueError(f"model {path} is an SBX ({algo}) model; loading it needs SBX (JAX): "
+                         f'pip install "husky-gym[jax]" ({err})') from None
+    return [{"sac": sbx.SAC, "tqc": sbx.TQC, "crossq": sbx.CrossQ}[algo]]
 
 
 @dataclass(frozen=True)
@@ -193,8 +94,8 @@ class TrainedEnv:
 
     @classmethod
     def of(cls, path: str | Path) -> TrainedEnv:
-        run = run_folder(resolve(path))
-        return cls(trained_env_id(run), _recorded_env_kwargs(run))
+        run = runs.run_folder_of(runs.resolve(path))
+        return cls(runs.trained_env_id(run, gym.registry), runs.recorded_env_kwargs(run))
 
     def differences(self, env: gym.Env) -> list[str]:
         """``"<kwarg>: trained <value>, given <value>"`` for the env id and each kwarg that
@@ -264,7 +165,7 @@ class AgentPolicy:
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, device: str = "cpu") -> AgentPolicy:
-        model_path, stats_path = _resolve(resolve(path))
+        model_path, stats_path = runs.model_files(runs.resolve(path))
         model = None
         errors = []
         classes = _model_classes(model_path)
@@ -307,5 +208,4 @@ class AgentPolicy:
         return action
 
 
-__all__ = ["AgentPolicy", "EnvMismatchWarning", "TrainedEnv", "run_folder", "trained_env_id",
-           "training_env_kwargs"]
+__all__ = ["AgentPolicy", "EnvMismatchWarning", "TrainedEnv"]

@@ -38,12 +38,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from husky_gym.policies.agent import AgentPolicy, trained_env_id, training_env_kwargs
-from husky_gym.policies.shipped import resolve, shipped_agents
+from husky_gym import runs
+from husky_gym.policies.agent import AgentPolicy
 
 FORMATS = ("torchscript", "onnx")
-METADATA_FILE = "metadata.json"
-FORMAT_VERSION = 1
+METADATA_FILE = runs.METADATA_FILE
+FORMAT_VERSION = runs.EXPORT_FORMAT_VERSION
 
 
 def _husky_ids() -> list[str]:
@@ -60,19 +60,19 @@ def load_agent(name: str, env_id: str | None = None) -> tuple[AgentPolicy, str, 
     """
     import husky_gym  # noqa: F401  (registers the ids)
 
-    path = resolve(name)
+    path = runs.resolve(name)
     if not (path.is_dir() or (path.suffix == ".zip" and path.is_file())):
         raise ValueError(f"unknown agent {name!r}: expected a shipped agent "
-                         f"{sorted(shipped_agents())}, a run folder (holding best_model.zip "
+                         f"{sorted(runs.shipped_agents())}, a run folder (holding best_model.zip "
                          "or model.zip) or a model .zip file")
     if env_id is None:
-        env_id = trained_env_id(path)
+        env_id = runs.trained_env_id(path, gym.registry)
         if env_id is None:
             raise ValueError(f"cannot tell which env {name} was trained on (no args.yml "
                              f"beside it); pass --env, one of {_husky_ids()}")
     if env_id not in gym.registry:
         raise ValueError(f"unknown env id {env_id!r}; Husky ids: {_husky_ids()}")
-    env_kwargs = training_env_kwargs(path)
+    env_kwargs = runs.training_env_kwargs(path)
     env = gym.make(env_id, **env_kwargs)
     try:
         agent = AgentPolicy.load(path, env)

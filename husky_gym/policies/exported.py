@@ -22,19 +22,18 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from husky_gym.policies.shipped import resolve
+from husky_gym import runs
 
 ACTOR_FILES = ("best_actor.pt", "actor.pt")  # a run folder's actors, preferred first
-_SB3_MODELS = ("best_model.zip", "model.zip")
 
 
 def actor_path(name: str | os.PathLike) -> Path | None:
     """The TorchScript actor that ``name`` stands for, or None when it names none: a ``.pt``
     file, or a run folder holding ``best_actor.pt`` / ``actor.pt`` and no SB3 model zip."""
-    path = resolve(os.fspath(name))
+    path = runs.resolve(os.fspath(name))
     if path.suffix == ".pt":
         return path
-    if path.is_dir() and not any((path / m).is_file() for m in _SB3_MODELS):
+    if path.is_dir() and not any((path / m).is_file() for m in runs.MODEL_FILES):
         for file in ACTOR_FILES:
             if (path / file).is_file():
                 return path / file
@@ -66,21 +65,20 @@ class ExportedPolicy:
         import torch
 
         from husky_gym.policies.agent import TrainedEnv
-        from husky_gym.policies.export import METADATA_FILE
 
         path = actor_path(name)
         if path is None or not path.is_file():
             raise ValueError(f"actor {name}: no such TorchScript file (a run folder of the "
                              "RLlib backend holds best_actor.pt or actor.pt)")
-        extra = {METADATA_FILE: ""}
+        extra = {runs.METADATA_FILE: ""}
         try:
             module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
         except (RuntimeError, ValueError) as err:
             raise ValueError(f"actor {path} is not a TorchScript file ({err})") from err
         try:
-            metadata = json.loads(extra[METADATA_FILE] or "{}")
+            metadata = json.loads(extra[runs.METADATA_FILE] or "{}")
         except json.JSONDecodeError as err:
-            raise ValueError(f"actor {path}: its {METADATA_FILE} is not JSON ({err})") from err
+            raise ValueError(f"actor {path}: its {runs.METADATA_FILE} is not JSON ({err})") from err
         module.eval()
         return cls(module, metadata, env, name=os.fspath(name), trained=TrainedEnv.of(path))
 

@@ -20,7 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import sync_envs_normalization
 
-from husky_gym.training import run_state
+from husky_gym import runs
 
 # Scalars of the env's info averaged over each rollout and logged under "env/".
 _STEP_KEYS = ("roll", "roll_error", "cost", "x_velocity", "curriculum_level")
@@ -78,7 +78,7 @@ class SaveVecNormalizeCallback(BaseCallback):
     def _on_step(self) -> bool:
         vec_normalize = self.model.get_vec_normalize_env()
         if vec_normalize is not None:
-            run_state.save_stats(vec_normalize, self.path)
+            runs.save_stats(vec_normalize, self.path)
         return True
 
 
@@ -88,8 +88,8 @@ def save_checkpoint(model: Any, run: Path) -> Path:
     path = Path(run) / "checkpoints" / f"rl_model_{steps}_steps.zip"
     stats = model.get_vec_normalize_env()
     if stats is not None:
-        run_state.save_stats(stats, run_state.stats_path_for(path))
-    run_state.save_model(model, path)
+        runs.save_stats(stats, runs.stats_path_for(path))
+    runs.save_model(model, path)
     return path
 
 
@@ -147,7 +147,7 @@ class RunEvalCallback(EvalCallback):
     """
 
     def __init__(self, eval_env: Any, run: Path, eval_freq: int, n_envs: int,
-                 n_eval_episodes: int, history: run_state.EvalHistory | None = None,
+                 n_eval_episodes: int, history: runs.EvalHistory | None = None,
                  verbose: int = 1) -> None:
         if eval_freq < 1 or n_envs < 1 or n_eval_episodes < 1:
             raise ValueError(f"eval_freq, n_envs and n_eval_episodes must be integers >= 1, "
@@ -156,7 +156,7 @@ class RunEvalCallback(EvalCallback):
                          eval_freq=max(eval_freq // n_envs, 1), log_path=None,
                          best_model_save_path=None, verbose=verbose)
         self.run = Path(run)
-        history = history or run_state.EvalHistory()
+        history = history or runs.EvalHistory()
         self.evaluations_timesteps = list(history.timesteps)
         self.evaluations_results = list(history.results)
         self.evaluations_length = list(history.ep_lengths)
@@ -200,8 +200,8 @@ class RunEvalCallback(EvalCallback):
             # The statistics first: a best_model.zip always has its own beside it.
             stats = self.model.get_vec_normalize_env()
             if stats is not None:
-                run_state.save_stats(stats, self.run / "best_vecnormalize.pkl")
-            run_state.save_model(self.model, self.run / "best_model.zip")
+                runs.save_stats(stats, self.run / "best_vecnormalize.pkl")
+            runs.save_model(self.model, self.run / "best_model.zip")
             self.best_mean_reward = mean_reward
             if self.verbose >= 1:
                 print("New best mean reward!")
@@ -210,7 +210,7 @@ class RunEvalCallback(EvalCallback):
         self.evaluations_length.append([int(n) for n in lengths])
         if self._is_success_buffer:
             self.evaluations_successes.append(list(self._is_success_buffer))
-        run_state.EvalHistory(self.evaluations_timesteps, self.evaluations_results,
+        runs.EvalHistory(self.evaluations_timesteps, self.evaluations_results,
                               self.evaluations_length,
                               self.evaluations_successes).save(self.run / "evaluations.npz")
         if self.verbose >= 1:

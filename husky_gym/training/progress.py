@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from husky_gym.training.evaluation.runner import format_seconds
+from husky_gym.evaluation.runner import format_seconds
 
 
 class ProgressLogCallback(BaseCallback):

@@ -55,9 +55,9 @@ import numpy as np
 import yaml
 from gymnasium.vector import AutoresetMode
 
+from husky_gym import runs
 from husky_gym.envs.config import without_curriculum
 from husky_gym.training import hyperparams as hp
-from husky_gym.training import run_state
 
 ALGO_DIR = "rllib-ppo"  # run folders: <run dir>/rllib-ppo/<env>_<n>/
 ENV_PREFIX = "husky_gym:"  # the RLlib env name of an id: husky_gym:<id>
@@ -444,7 +444,7 @@ def save_actor(module: Any, path: Path) -> None:
     buffer = io.BytesIO()
     torch.jit.save(torch.jit.script(module), buffer,
                    _extra_files={METADATA_FILE: module.metadata_json})
-    run_state.atomic_write(path, lambda f: f.write(buffer.getvalue()))
+    runs.atomic_write(path, lambda f: f.write(buffer.getvalue()))
 
 
 def evaluate_actor(module: Any, env_id: str, env_kwargs: dict[str, Any], seeds: list[int],
@@ -531,7 +531,7 @@ def _save_checkpoint(algo: Any, run: Path, steps: int) -> Path:
 
 
 def _remove_temporaries(run: Path) -> None:
-    run_state.remove_temporary_files(run)
+    runs.remove_temporary_files(run)
     for p in (run / "checkpoints").glob(".rllib_*.tmp"):
         shutil.rmtree(p, ignore_errors=True)
 
@@ -548,7 +548,7 @@ class _Plan:
     total: int
     run: Path | None = None
     checkpoint: tuple[int, Path] | None = None
-    history: run_state.EvalHistory = field(default_factory=run_state.EvalHistory)
+    history: runs.EvalHistory = field(default_factory=runs.EvalHistory)
 
 
 def _check(args: RLlibArgs) -> None:
@@ -675,7 +675,7 @@ def _plan_resume(args: RLlibArgs) -> _Plan:
     resolved = _layout(resolved, params.n_envs)
     _check_env(resolved.env, params.env_kwargs)
     steps = found[0] if found else 0
-    history = run_state.EvalHistory.load(run / "evaluations.npz").up_to(steps)
+    history = runs.EvalHistory.load(run / "evaluations.npz").up_to(steps)
     return _Plan(args=resolved, params=params, config=config, settings=settings, total=total,
                  run=run, checkpoint=found, history=history)
 
@@ -800,12 +800,12 @@ def _prepare_folder(plan: _Plan, command: str | None) -> Path:
     if plan.run is None:
         run = new_run_folder(Path(plan.args.run_dir), plan.args.env)
         (run / "checkpoints").mkdir(exist_ok=True)
-        run_state.write_text(run / "config.yml",
+        runs.write_text(run / "config.yml",
                              yaml.safe_dump(_plain(plan.config), sort_keys=False))
         recorded = dataclasses.asdict(plan.args)
         recorded["timesteps"] = plan.total
-        run_state.write_text(run / "args.yml", yaml.safe_dump(_plain(recorded), sort_keys=False))
-        run_state.append_line(run / "command.txt", line)
+        runs.write_text(run / "args.yml", yaml.safe_dump(_plain(recorded), sort_keys=False))
+        runs.append_line(run / "command.txt", line)
         return run
     run = plan.run
     (run / "checkpoints").mkdir(exist_ok=True)
@@ -814,8 +814,8 @@ def _prepare_folder(plan: _Plan, command: str | None) -> Path:
         path = run / "config.yml"
         text = re.sub(r"(?m)^n_timesteps: .*$", f"n_timesteps: {plan.total}",
                       path.read_text(), count=1)
-        run_state.write_text(path, text)
-    run_state.append_line(run / "command.txt", line)
+        runs.write_text(path, text)
+    runs.append_line(run / "command.txt", line)
     return run
 
 
@@ -947,7 +947,7 @@ def _progress(total: int, start: int, enabled: bool) -> Any:
 
 
 def _evaluate(plan: _Plan, run: Path, algo: Any, steps: int, seeds: list[int],
-              history: run_state.EvalHistory, writer: _Writer) -> float:
+              history: runs.EvalHistory, writer: _Writer) -> float:
     args = plan.args
     module = actor_module(algo, args.env, plan.params.env_kwargs, str(run))
     best = history.best_mean_reward

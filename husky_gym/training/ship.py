@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from husky_gym.policies.shipped import AGENTS_DIR
-from husky_gym.training.run_state import CHECKPOINT_RE, stats_path_for
+from husky_gym.runs import AGENTS_DIR, CHECKPOINT_RE, stats_path_for
 
 _NAME = re.compile(r"[a-z0-9][a-z0-9+-]*")
 _COPIED = ("config.yml", "args.yml", "command.txt", "evaluations.npz")

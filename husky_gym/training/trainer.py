@@ -29,10 +29,10 @@ from typing import Any
 import numpy as np
 import yaml
 
+from husky_gym import runs
 from husky_gym.envs.config import without_curriculum
+from husky_gym.runs import CHECKPOINT_RE, State, vecnormalize_for
 from husky_gym.training import hyperparams as hp
-from husky_gym.training import run_state
-from husky_gym.training.run_state import CHECKPOINT_RE, State, vecnormalize_for
 
 __all__ = ["CHECKPOINT_RE", "TrainArgs", "TrainingInterrupted", "find_checkpoint", "main",
            "parse_args", "parse_env_kwargs", "train", "vecnormalize_for"]
@@ -251,13 +251,13 @@ def find_checkpoint(path: Path) -> tuple[Path, Path, Path | None]:
     path = Path(path)
     if path.is_dir():
         normalizes = _run_normalizes(path)
-        state, _ = run_state.newest_state(path, normalizes)
+        state, _ = runs.newest_state(path, normalizes)
         if state is None:
             raise ValueError(f"--resume: {path} holds no saved model yet (no checkpoints/ and "
                              "no model.zip)")
         return path, state.model, state.stats
     if path.suffix == ".zip" and path.is_file():
-        return run_state.run_folder_of(path), path, vecnormalize_for(path)
+        return runs.run_folder_of(path), path, vecnormalize_for(path)
     raise ValueError(f"--resume must be a run folder or a model .zip, got {path}")
 
 
@@ -285,7 +285,7 @@ class _Plan:
     total: int
     run: Path | None = None  # None: a new run folder is made
     state: State | None = None
-    history: run_state.EvalHistory = field(default_factory=run_state.EvalHistory)
+    history: runs.EvalHistory = field(default_factory=runs.EvalHistory)
     history_dropped: int = 0
     extend_from: int | None = None
     orphans: list[Path] = field(default_factory=list)  # checkpoint files without their pair
@@ -366,7 +366,7 @@ def _plan_resume(args: TrainArgs) -> _Plan:
     if target.is_dir():
         run, explicit = target, None
     elif target.suffix == ".zip" and target.is_file():
-        run, explicit = run_state.run_folder_of(target), target
+        run, explicit = runs.run_folder_of(target), target
     else:
         raise ValueError(f"--resume must be a run folder or a model .zip of one, got {target}")
     config = _read_yaml(run / "config.yml", "the hyperparameters it was trained with")
@@ -415,13 +415,13 @@ def _plan_resume(args: TrainArgs) -> _Plan:
                              recorded.get("n_envs"), params)
 
     normalizes = params.normalize is not None
-    newest, incomplete = run_state.newest_state(run, normalizes)
+    newest, incomplete = runs.newest_state(run, normalizes)
     if explicit is not None:
-        steps = run_state.num_timesteps(explicit)
+        steps = runs.num_timesteps(explicit)
         stats = vecnormalize_for(explicit)
         if normalizes and stats is None:
             raise ValueError(f"--resume {explicit}: the run normalises observations but "
-                             f"{run_state.stats_path_for(explicit)} (the statistics saved with "
+                             f"{runs.stats_path_for(explicit)} (the statistics saved with "
                              "that model) does not exist")
         state = State(steps, explicit, stats)
         if newest is not None and newest.steps > steps and newest.model != explicit:
@@ -446,7 +446,7 @@ def _plan_resume(args: TrainArgs) -> _Plan:
                              "--timesteps may only extend the run to a larger total")
         extend_from, total = total, args.timesteps
 
-    history = run_state.EvalHistory.load(run / "evaluations.npz")
+    history = runs.EvalHistory.load(run / "evaluations.npz")
     kept = history.up_to(start)
     resolved = dataclasses.replace(
         args, env=rec["env"], algo=rec["algo"], backend=rec["backend"], seed=rec["seed"],
@@ -457,7 +457,7 @@ def _plan_resume(args: TrainArgs) -> _Plan:
     _check_counts(resolved)
     return _Plan(args=resolved, params=params, config=config, total=total, run=run,
                  state=state, history=kept, history_dropped=len(history) - len(kept),
-                 extend_from=extend_from, orphans=run_state.orphans_after(run, start),
+                 extend_from=extend_from, orphans=runs.orphans_after(run, start),
                  skipped=[s.model for s in incomplete])
 
 
@@ -478,10 +478,10 @@ def _compare_hyperparams(run: Path, path: Path, rec: dict[str, Any],
     for key, value in given.env_kwargs.items():
         if key not in rec_env_kwargs:
             pairs.append((f"env_kwargs {key}", value, params.env_kwargs.get(key, "<unset>")))
-    for key, value, runs in pairs:
-        if _plain(value) != _plain(runs):
+    for key, value, theirs in pairs:
+        if _plain(value) != _plain(theirs):
             raise ValueError(f"--resume {run}: {flag} has {key} {_plain(value)!r} but the "
-                             f"run's is {_plain(runs)!r} (config.yml); leave --hyperparams out "
+                             f"run's is {_plain(theirs)!r} (config.yml); leave --hyperparams out "
                              "to resume with the run's hyperparameters, or start a new run "
                              "without --resume")
 
@@ -520,7 +520,7 @@ def session_seed(seed: int, steps: int) -> int:
 def _check_model_zip(state: State, cls: type, env: Any, env_id: str) -> None:
     """ValueError saying what does not match, for a zip that cannot continue this run."""
     path = state.model
-    data = run_state.read_model_data(path)
+    data = runs.read_model_data(path)
     if data["num_timesteps"] != state.steps:
         raise ValueError(f"checkpoint {path} holds a model at {data['num_timesteps']} steps, "
                          f"not the {state.steps} its name says")
@@ -731,15 +731,15 @@ def _prepare_folder(plan: _Plan, command: str | None) -> Path:
     if plan.run is None:
         run = new_run_folder(Path(args.run_dir), hp.run_kind(args.algo, args.backend), args.env)
         (run / "checkpoints").mkdir(exist_ok=True)
-        run_state.write_text(run / "config.yml",
+        runs.write_text(run / "config.yml",
                              yaml.safe_dump(_plain(plan.config), sort_keys=False))
-        run_state.write_text(run / "args.yml",
+        runs.write_text(run / "args.yml",
                              yaml.safe_dump(_plain(dataclasses.asdict(args)), sort_keys=False))
-        run_state.append_line(run / "command.txt", line)
+        runs.append_line(run / "command.txt", line)
         return run
     run = plan.run
     (run / "checkpoints").mkdir(exist_ok=True)
-    run_state.remove_temporary_files(run)
+    runs.remove_temporary_files(run)
     for orphan in plan.orphans:
         if orphan.is_file():
             orphan.unlink()
@@ -748,7 +748,7 @@ def _prepare_folder(plan: _Plan, command: str | None) -> Path:
     for model in plan.skipped:
         if model.is_file():
             print(f"not resuming from {model}: the statistics saved with it "
-                  f"({run_state.stats_path_for(model).name}) are missing; this session "
+                  f"({runs.stats_path_for(model).name}) are missing; this session "
                   "overwrites it when it saves")
     if plan.history_dropped:
         if len(plan.history):
@@ -761,10 +761,10 @@ def _prepare_folder(plan: _Plan, command: str | None) -> Path:
                           path.read_text(), count=1)
         if n != 1:
             raise ValueError(f"{path} has no top-level n_timesteps line to extend")
-        run_state.write_text(path, text)
+        runs.write_text(path, text)
         print(f"extending {run} from {plan.extend_from} to {plan.total} steps "
               "(config.yml n_timesteps)")
-    run_state.append_line(run / "command.txt", line)
+    runs.append_line(run / "command.txt", line)
     return run
 
 
@@ -792,7 +792,7 @@ def _learn(plan: _Plan, run: Path, model: Any, env: Any, eval_env: Any,
     best = run / "best_model.zip"
     if plan.run is not None and best.is_file():
         try:
-            best_steps = run_state.num_timesteps(best)
+            best_steps = runs.num_timesteps(best)
         except ValueError:
             best_steps = -1
         if best_steps > start and args.verbose:
@@ -827,7 +827,7 @@ def _learn(plan: _Plan, run: Path, model: Any, env: Any, eval_env: Any,
         raise TrainingInterrupted(run, model.num_timesteps, saved) from None
     except KeyboardInterrupt:
         _close_progress(progress)
-        newest, _ = run_state.newest_state(run, plan.params.normalize is not None)
+        newest, _ = runs.newest_state(run, plan.params.normalize is not None)
         kept = f"{newest.model} ({newest.steps} steps)" if newest else "none yet"
         print(f"\nstopped at once at step {model.num_timesteps} without saving; the "
               f"run's newest saved state: {kept}. Continue with: {_resume_command(run)}",
@@ -855,7 +855,7 @@ def _finish(plan: _Plan, model: Any) -> Path:
 
     run, steps = plan.run, model.num_timesteps
     final = run / "model.zip"
-    if not final.is_file() or run_state.num_timesteps(final) != steps:
+    if not final.is_file() or runs.num_timesteps(final) != steps:
         _save_final(model, run, save_checkpoint)
     print(f"{run} has trained {steps} steps, its total is {plan.total}: nothing to train "
           "(give --timesteps above the total to extend it)")
@@ -873,8 +873,8 @@ def _save_final(model: Any, run: Path, save_checkpoint: Any) -> Path:
     path = save_checkpoint(model, run)
     stats = model.get_vec_normalize_env()
     if stats is not None:
-        run_state.save_stats(stats, run / "vecnormalize.pkl")
-    run_state.save_model(model, run / "model.zip")
+        runs.save_stats(stats, run / "vecnormalize.pkl")
+    runs.save_model(model, run / "model.zip")
     return path
 
 

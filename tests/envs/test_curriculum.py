@@ -181,7 +181,7 @@ def test_a_beam_curriculum_needs_the_beam() -> None:
 
 
 def test_evaluation_leaves_a_trained_curriculum_out(monkeypatch) -> None:
-    from husky_gym.training.evaluation import EnvSpec, runner
+    from husky_gym.evaluation import EnvSpec, runner
 
     trained = {"base_thrust": "mpc", "curriculum_levels": 5,
                "curriculum_push_scale": (1.0, 2.0), "curriculum_beam_width": (0.1, 0.08)}

@@ -12,8 +12,8 @@ import yaml
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.policies.agent import training_env_kwargs
-from husky_gym.training.evaluation import EnvSpec, evaluate
+from husky_gym.evaluation import EnvSpec, evaluate
+from husky_gym.runs import training_env_kwargs
 
 SHIPPED = "ppo-narrowpath-push"
 SHIPPED_ID = "HuskyNarrowPathPush-v1"

@@ -10,8 +10,8 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.policies.shipped import shipped_agents
-from husky_gym.training.evaluation import EnvSpec, env_kwargs_for
+from husky_gym.evaluation import EnvSpec, env_kwargs_for
+from husky_gym.runs import shipped_agents
 
 
 @pytest.fixture(scope="module")

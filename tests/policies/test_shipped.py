@@ -8,9 +8,8 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.policies.agent import training_env_kwargs
-from husky_gym.policies.shipped import shipped_agents
-from husky_gym.training.evaluation import run_episode
+from husky_gym.evaluation import run_episode
+from husky_gym.runs import shipped_agents, training_env_kwargs
 
 AGENTS = sorted(shipped_agents())
 

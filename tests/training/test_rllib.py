@@ -203,7 +203,7 @@ def test_a_run_survives_a_killed_env_runner_and_evaluate_loads_it(
     """Two EnvRunners on a local Ray cluster; after the first iteration one runner process
     is killed (SIGKILL, while the next iteration samples); Ray restarts it, the run reaches its
     total, checkpoints, and evaluate.py evaluates the run folder beside a baseline."""
-    from husky_gym.training.evaluate_cli import main as evaluate_main
+    from husky_gym.evaluation.cli import main as evaluate_main
 
     total = 10 * 256
     killed: list[int] = []

@@ -153,9 +153,9 @@ def test_sbx_run_resumes_and_extends(tqc_run: Path, tmp_path: Path) -> None:
     shutil.copytree(tqc_run, run)
     args = TrainArgs(resume=str(run), timesteps=500, progress_bar=False, verbose=0)
     train(args)
-    from husky_gym.training import run_state
+    from husky_gym import runs
 
-    assert run_state.num_timesteps(run / "model.zip") >= 500
+    assert runs.num_timesteps(run / "model.zip") >= 500
     with pytest.raises(ValueError, match="--backend is 'sb3' but the run's is 'sbx'"):
         train(TrainArgs(resume=str(run), backend="sb3", progress_bar=False, verbose=0))
 

@@ -16,8 +16,8 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
+from husky_gym.evaluation import METRICS, EnvSpec, evaluate, write_report
 from husky_gym.policies.agent import AgentPolicy
-from husky_gym.training.evaluation import METRICS, EnvSpec, evaluate, write_report
 from husky_gym.training.trainer import TrainArgs, find_checkpoint, parse_env_kwargs, train
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -189,7 +189,7 @@ def test_evaluate_bad_input(argv: list[str], message: str, tmp_path: Path) -> No
 
 
 def test_agents_are_evaluated_with_their_training_env_kwargs(tmp_path, tiny_hyperparams) -> None:
-    from husky_gym.training.evaluation import env_kwargs_for
+    from husky_gym.evaluation import env_kwargs_for
 
     run = train(_args(tmp_path, tiny_hyperparams, timesteps=256,
                       env_kwargs={"base_thrust": "pid", "push_magnitude": (1.0, 2.0)}))

@@ -247,7 +247,7 @@ def env_kwargs_for(name: str, spec: EnvSpec) -> dict[str, Any]:
 
 
 def _training_kwargs(name: str) -> dict[str, Any]:
-    from husky_gym.policies.agent import training_env_kwargs
+    from husky_gym.runs import training_env_kwargs
 
     return training_env_kwargs(name)
 

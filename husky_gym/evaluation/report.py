@@ -9,8 +9,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from husky_gym.training.evaluation.runner import Episode
-from husky_gym.training.evaluation.stats import summarise
+from husky_gym.evaluation.runner import Episode
+from husky_gym.evaluation.stats import summarise
 
 _COLUMNS = (("policy", "policy", "{}"), ("success_rate", "success", "{:.0%}"),
             ("distance_m", "distance m", "{:.2f}"), ("mean_speed_mps", "speed m/s", "{:.3f}"),

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.colors import to_hex
 
-from husky_gym.training.evaluation import (
+from husky_gym.evaluation import (
     POLICY_COLOURS,
     Trace,
     comparison_figure,

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from husky_gym.training.evaluation.plots import env_labels, plot_traces
-from husky_gym.training.evaluation.runner import EnvSpec, Trace, env_kwargs_for, run_episode
+from husky_gym.evaluation.plots import env_labels, plot_traces
+from husky_gym.evaluation.runner import EnvSpec, Trace, env_kwargs_for, run_episode
 
 FRAME_EVERY = 4  # a frame every 4 control steps: 25 frames/s of a 100 Hz env
 VIDEO_FORMATS = ("mp4", "gif")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from torch.utils.tensorboard import SummaryWriter
 
-from husky_gym.training.evaluation.curves import has_logs, plot_learning_curves, read_scalars
+from husky_gym.evaluation.curves import has_logs, plot_learning_curves, read_scalars
 
 
 def _log(run: Path, part: str, points: dict[str, list[tuple[int, float]]]) -> None:

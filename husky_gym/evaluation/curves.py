@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from husky_gym.training.evaluation.plots import policy_colours, policy_label
+from husky_gym.evaluation.plots import policy_colours, policy_label
 
 # (tag, panel title); a tag a run did not log is left out of its panel.
 CURVES = (("eval/mean_reward", "evaluation return"),

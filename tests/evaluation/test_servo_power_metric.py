@@ -8,8 +8,8 @@ import numpy as np
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.training.evaluation import report, run_episode
-from husky_gym.training.evaluation.stats import summarise
+from husky_gym.evaluation import report, run_episode
+from husky_gym.evaluation.stats import summarise
 
 
 def test_servo_metrics_are_the_episode_means_of_info() -> None:

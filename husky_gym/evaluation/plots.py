@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from husky_gym.training.evaluation.runner import Trace
+from husky_gym.evaluation.runner import Trace
 
 # Fixed colours (matplotlib's tab10 and tab20 tones): controllers blue/orange, agents green.
 POLICY_COLOURS: dict[str, str] = {

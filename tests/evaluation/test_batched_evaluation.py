@@ -10,8 +10,7 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.training import evaluation
-from husky_gym.training.evaluation import (
+from husky_gym.evaluation import (
     EnvSpec,
     batchable,
     evaluate,
@@ -19,6 +18,7 @@ from husky_gym.training.evaluation import (
     run_episode,
     runner,
 )
+from husky_gym import evaluation
 
 ENV = "HuskyNarrowPathPush-v2"
 TIMED = "control_time_us"  # a wall-clock measurement: the one field that may differ

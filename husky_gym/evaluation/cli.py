@@ -8,7 +8,8 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from husky_gym.training.evaluation import (
+from husky_gym.envs.kwargs import parse_env_kwargs
+from husky_gym.evaluation import (
     VIDEO_FORMATS,
     EnvSpec,
     env_kwargs_for,
@@ -19,8 +20,9 @@ from husky_gym.training.evaluation import (
     summarise,
     write_report,
 )
-from husky_gym.training.evaluation.curves import has_logs, plot_learning_curves
-from husky_gym.training.trainer import parse_env_kwargs
+from husky_gym.evaluation.curves import has_logs, plot_learning_curves
+from husky_gym.evaluation.grid import ENV_ID as GRID_ENV_ID
+from husky_gym.evaluation.grid import GRID, run_grid
 
 
 def _integer(low: int) -> Callable[[str], int]:
@@ -84,6 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip comparison.png, traces.png and the videos")
     p.add_argument("--no-progress-bar", action="store_true",
                    help="no progress bar: one line per finished task instead")
+    p.add_argument("--grid", nargs="*", default=None, choices=list(GRID), metavar="POINT",
+                   help="the robustness grid instead of --envs: every policy on "
+                        f"{GRID_ENV_ID} with one condition changed at a time and domain "
+                        f"randomisation off, at the given points (default all: "
+                        f"{', '.join(GRID)}); writes results.md, results.json and grid.png "
+                        "to --out")
+    p.add_argument("--with-rows", type=Path, default=None, metavar="RESULTS_JSON",
+                   help="with --grid: an earlier grid's results.json over the same points "
+                        "and seeds; its other policies join the table and the figure "
+                        "without being run again")
     return p
 
 
@@ -93,6 +105,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    if args.grid is not None:
+        _main_grid(args)
+        return
+    if args.with_rows is not None:
+        sys.exit("evaluate.py: error: --with-rows applies to --grid only")
     import gymnasium as gym
 
     import husky_gym  # noqa: F401
@@ -143,3 +160,23 @@ def main(argv: list[str] | None = None) -> None:
 
 def _log(line: str) -> None:
     print(line, flush=True)
+
+
+def _main_grid(args: argparse.Namespace) -> None:
+    """``evaluate.py --grid``: the robustness grid (husky_gym.evaluation.grid)."""
+    given = [flag for flag, value, default in (
+        ("--envs", args.envs, ["HuskyNarrowPath-v1"]), ("--env-kwargs", args.env_kwargs, []),
+        ("--video", args.video, False), ("--one-at-a-time", args.one_at_a_time, False))
+        if value != default]
+    if given:
+        sys.exit(f"evaluate.py: error: {', '.join(given)} do not apply to --grid (its envs are "
+                 f"{GRID_ENV_ID} at the grid's points)")
+    out = args.out if args.out != Path("results/eval") else Path("results/robustness_grid")
+    try:
+        table = run_grid(args.policies, args.grid or list(GRID), args.episodes, out,
+                         seed=args.seed, workers=args.workers, with_rows=args.with_rows,
+                         progress=not args.no_progress_bar)
+    except ValueError as err:
+        sys.exit(f"evaluate.py: error: {err}")
+    print(table)
+    print(f"wrote {out / 'results.md'}, results.json and grid.png")

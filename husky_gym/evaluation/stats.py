@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from husky_gym.training.evaluation.runner import METRICS, Episode
+from husky_gym.evaluation.runner import METRICS, Episode
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -1,7 +1,8 @@
-"""Policies on HuskyNarrowPathPush-v2 off the conditions they were tuned or trained on.
+"""The robustness grid: policies on HuskyNarrowPathPush-v2 off the conditions they were tuned
+or trained on (``evaluate.py --grid``).
 
-    python benchmarks/robustness_grid.py --policies pid mpc ppo-narrowpath-push \
-        [--episodes 50] [--workers 2] [--out results/robustness_grid] [--points ...] \
+    python evaluate.py --grid --policies pid mpc ppo-narrowpath-push \
+        [--episodes 50] [--workers 2] [--out results/robustness_grid] [--grid nominal ...] \
         [--with-rows EARLIER/results.json]
 
 Every grid point changes one condition from the nominal env (beam 0.1 m, friction 0.6, nominal
@@ -14,14 +15,14 @@ cone-violation rate, EDF energy, failures) and writes it with the per-episode JS
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import asdict
 from pathlib import Path
 
+from husky_gym.evaluation.plots import _pyplot, policy_colours, policy_label
+from husky_gym.evaluation.runner import EnvSpec, evaluate
+from husky_gym.evaluation.stats import summarise
 from husky_gym.robot.params import ContactParams
-from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
-from husky_gym.training.evaluation.plots import _pyplot, policy_colours, policy_label
 
 ENV_ID = "HuskyNarrowPathPush-v2"
 MU = ContactParams().friction  # the nominal foot friction, 0.6
@@ -80,7 +81,7 @@ def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
         rows, episodes = earlier["rows"], earlier["episodes"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         why = f"no {err} entry" if isinstance(err, KeyError) else str(err)
-        raise SystemExit(f"--with-rows {path}: not a robustness_grid results.json "
+        raise ValueError(f"--with-rows {path}: not a robustness grid's results.json "
                          f"({why})") from None
     labels = {spec.label for spec in specs.values()}
     kept = [r for r in rows if r["policy"] not in running and r["env"] in labels]
@@ -89,46 +90,41 @@ def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
             ran = sorted(e["seed"] for e in episodes
                          if e["policy"] == policy and e["env"] == label)
             if ran != sorted(seeds):
-                raise SystemExit(f"--with-rows {path}: {policy} at {label} ran seeds "
+                raise ValueError(f"--with-rows {path}: {policy} at {label} ran seeds "
                                  f"{ran[:3]}... ({len(ran)}), this run {seeds[0]}-{seeds[-1]}")
     if not kept:
-        raise SystemExit(f"--with-rows {path}: no rows of other policies at these points")
+        raise ValueError(f"--with-rows {path}: no rows of other policies at these points")
     policies = {r["policy"] for r in kept}
     return kept, [e for e in episodes if e["policy"] in policies and e["env"] in labels]
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--policies", nargs="+", default=["pid", "mpc"])
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--points", nargs="+", default=list(GRID), choices=list(GRID))
-    p.add_argument("--out", type=Path, default=Path("results/robustness_grid"))
-    p.add_argument("--with-rows", type=Path, metavar="RESULTS_JSON",
-                   help="an earlier run's results.json over the same points and seeds: its "
-                   "other policies join the table and the figure without being run again "
-                   "(the episodes are seeded, so a rerun gives the same rows)")
-    args = p.parse_args(argv)
-
-    specs = {name: EnvSpec(ENV_ID, {**NOMINAL, **GRID[name]}) for name in args.points}
+def run_grid(policies: list[str], points: list[str], episodes: int, out: Path, seed: int = 0,
+             workers: int = 1, with_rows: Path | None = None, progress: bool = False) -> str:
+    """Every policy at every grid point on the same seeded episodes; writes ``results.md``
+    (the table, also returned), ``results.json`` (rows and episodes) and ``grid.png`` to
+    ``out``. ``with_rows``: an earlier run's results.json over the same points and seeds,
+    whose other policies join the table and the figure without being run again. ValueError
+    for an unknown point or unusable ``with_rows``, before anything runs."""
+    unknown = [p for p in points if p not in GRID]
+    if unknown:
+        raise ValueError(f"--grid: unknown points {unknown}; the grid has {list(GRID)}")
+    specs = {name: EnvSpec(ENV_ID, {**NOMINAL, **GRID[name]}) for name in points}
     label_to_point = {spec.label: name for name, spec in specs.items()}
-    seeds = list(range(args.seed, args.seed + args.episodes))
-    earlier, earlier_episodes = (([], []) if args.with_rows is None
-                                 else _earlier_rows(args.with_rows, specs, seeds, args.policies))
-    policies = list(dict.fromkeys(r["policy"] for r in earlier)) + list(args.policies)
-    episodes = evaluate(args.policies, list(specs.values()), seeds, args.workers,
-                        progress=False)
-    rows = earlier + summarise(episodes)
+    seeds = list(range(seed, seed + episodes))
+    earlier, earlier_episodes = (([], []) if with_rows is None
+                                 else _earlier_rows(with_rows, specs, seeds, policies))
+    shown = list(dict.fromkeys(r["policy"] for r in earlier)) + list(policies)
+    ran = evaluate(policies, list(specs.values()), seeds, workers, progress=progress)
+    rows = earlier + summarise(ran)
     lines = [f"{ENV_ID}, seeds {seeds[0]}-{seeds[-1]} for every policy and grid point; "
              "domain randomisation off"
-             + (f"; the rows of {', '.join(p for p in policies if p not in args.policies)} "
-                f"from {args.with_rows}" if args.with_rows is not None else ""),
+             + (f"; the rows of {', '.join(p for p in shown if p not in policies)} "
+                f"from {with_rows}" if with_rows is not None else ""),
              "",
              "| condition | policy | success (95 % CI) | distance m | RMS roll deg | "
              "cone viol. | EDF energy J | failures |",
              "|---|---|---|---|---|---|---|---|"]
-    for point in args.points:
+    for point in points:
         for r in (r for r in rows if label_to_point[r["env"]] == point):
             lines.append(
                 f"| {point} | {r['policy']} | {r['success_rate']:.0%} "
@@ -136,16 +132,13 @@ def main(argv: list[str] | None = None) -> None:
                 f"{r['rms_roll_deg']:.2f} | {r['cone_violation_rate']:.3f} | "
                 f"{r['thrust_energy_j']:.0f} | {r['failures'] or '-'} |")
     table = "\n".join(lines)
-    print(table)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.md").write_text(table + "\n")
-    (args.out / "results.json").write_text(json.dumps(
-        {"rows": rows, "episodes": earlier_episodes + [asdict(e) for e in episodes]}, indent=1,
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.md").write_text(table + "\n")
+    (out / "results.json").write_text(json.dumps(
+        {"rows": rows, "episodes": earlier_episodes + [asdict(e) for e in ran]}, indent=1,
         default=float))
-    grid_figure(rows, args.points, label_to_point, policies, args.out / "grid.png",
-                args.episodes)
-    print(f"wrote {args.out / 'results.md'}, results.json and grid.png")
+    grid_figure(rows, points, label_to_point, shown, out / "grid.png", episodes)
+    return table
 
 
-if __name__ == "__main__":
-    main()
+__all__ = ["ENV_ID", "GRID", "NOMINAL", "grid_figure", "run_grid"]

@@ -9,7 +9,7 @@ import gymnasium as gym
 import pytest
 
 import husky_gym  # noqa: F401
-from husky_gym.training import evaluate_cli
+from husky_gym.evaluation import cli as evaluate_cli
 
 
 @pytest.fixture
@@ -74,7 +74,7 @@ def test_a_diverged_episode_is_recorded_as_a_physics_failure(tmp_path: Path) -> 
 @pytest.mark.parametrize("every", [1, 3])
 def test_run_episode_renders_the_first_step_and_every_nth_after(every: int) -> None:
     from husky_gym import policies
-    from husky_gym.training.evaluation import run_episode
+    from husky_gym.evaluation import run_episode
 
     env = gym.make("HuskyNarrowPath-v0", render_mode="rgb_array", width=32, height=24)
     frames: list = []

@@ -7,7 +7,7 @@ TensorBoard logs) and ``video`` (showcase episodes, MP4 or GIF).
 Everything is importable from here, as before the split.
 """
 
-from husky_gym.training.evaluation.plots import (
+from husky_gym.evaluation.plots import (
     POLICY_COLOURS,
     comparison_figure,
     env_labels,
@@ -17,8 +17,8 @@ from husky_gym.training.evaluation.plots import (
     policy_label,
     traces_figure,
 )
-from husky_gym.training.evaluation.report import markdown_table, write_report
-from husky_gym.training.evaluation.runner import (
+from husky_gym.evaluation.report import markdown_table, write_report
+from husky_gym.evaluation.runner import (
     BATCH_SIZE,
     METRICS,
     EnvSpec,
@@ -31,8 +31,8 @@ from husky_gym.training.evaluation.runner import (
     run_batch,
     run_episode,
 )
-from husky_gym.training.evaluation.stats import summarise, wilson_interval
-from husky_gym.training.evaluation.video import VIDEO_FORMATS, record_showcase, write_video
+from husky_gym.evaluation.stats import summarise, wilson_interval
+from husky_gym.evaluation.video import VIDEO_FORMATS, record_showcase, write_video
 
 __all__ = ["BATCH_SIZE", "METRICS", "POLICY_COLOURS", "VIDEO_FORMATS", "EnvSpec", "Episode",
            "Trace", "batchable", "comparison_figure", "env_kwargs_for", "env_labels",
