@@ -90,6 +90,7 @@ nav:
       - Tuning and design measurements: results/tuning.md
   - Performance: performance.md
   - Troubleshooting: troubleshooting.md
+  - Architecture: architecture.md
   - API reference:
       - reference/index.md
       - Environments: reference/envs.md
