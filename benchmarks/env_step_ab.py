@@ -28,15 +28,12 @@ import subprocess
 import sys
 import time
 
-_BARE_STEPS = 20_000
-
 
 def _worker() -> None:
     """Answer JSON requests on stdin, one per line, with one JSON line each."""
     import gymnasium as gym
     import mujoco
-    import numpy as np
-    from stepping import step_through  # this folder: the loop env_step_rate.py times
+    from timing import bare_step_s, random_actions, step_through  # env_step_rate.py's timing
 
     import husky_gym  # noqa: F401  (registers the ids)
     from husky_gym.robot.model import build_model
@@ -69,26 +66,19 @@ def _worker() -> None:
 
     def rate(env_id: str, n: int, threads: int, steps: int, seed: int) -> dict:
         env = env_of(env_id, n, threads)
-        rng = np.random.default_rng(seed)
-        actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+        actions = random_actions(env, steps, seed)
         env.reset(seed=seed)
         physics[0] = 0.0
         wall = step_through(env, actions)
         return {"rate": n * steps / wall, "frame_skip": env.unwrapped.config.frame_skip,
                 "physics_ms": physics[0] / steps * 1e3, "wall_ms": wall / steps * 1e3}
 
-    def bare_s() -> float:
-        mujoco.mj_resetDataKeyframe(beam, bare, 0)
-        start = time.perf_counter()
-        mujoco.mj_step(beam, bare, nstep=_BARE_STEPS)
-        return (time.perf_counter() - start) / _BARE_STEPS
-
     for line in sys.stdin:
         req = json.loads(line)
         if req["op"] == "rate":
             out = rate(req["id"], req["n"], req["threads"], req["steps"], req["seed"])
         elif req["op"] == "bare":
-            out = {"bare": bare_s()}
+            out = {"bare": bare_step_s(beam, bare)}
         else:
             out = {"file": husky_gym.__file__}
         print(json.dumps(out), flush=True)

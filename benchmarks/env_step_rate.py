@@ -18,12 +18,9 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 
 import gymnasium as gym
-import numpy as np
-from mj_step_rate import ant_model, steps_per_second  # this folder: the same bare-step timing
-from stepping import step_through
+from timing import ant_model, env_steps_per_second, mj_steps_per_second
 
 import husky_gym  # noqa: F401
 from husky_gym.robot.model import build_model
@@ -44,18 +41,6 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _rate(env, n: int, batch_steps: int, repeats: int) -> float:
-    """Aggregate robot steps/s, median of ``repeats`` runs of ``batch_steps`` env steps."""
-    space = env.action_space
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (batch_steps, *space.shape)).astype(np.float32)
-    rates = []
-    for r in range(repeats):
-        env.reset(seed=r)
-        rates.append(n * batch_steps / step_through(env, actions))
-    return statistics.median(rates)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -71,15 +56,15 @@ def main() -> None:
     # First, while no env has been made and closed: memory they freed would be reused and
     # hide the growth.
     small = gym.make_vec(ENVS[0], num_envs=16, vectorization_mode="vector_entry_point")
-    _rate(small, 16, 20, 1)
+    env_steps_per_second(small, 16, 20, 1)
     before = _rss_mb()
     large = gym.make_vec(ENVS[0], num_envs=256, vectorization_mode="vector_entry_point")
-    _rate(large, 256, 20, 1)
+    env_steps_per_second(large, 256, 20, 1)
     print(f"resident memory per robot ({ENVS[0]}): {(_rss_mb() - before) / 256:.2f} MB")
     small.close()
     large.close()
     beam = build_model(RobotParams(), SceneParams(name="beam"))
-    mj_s = 1.0 / steps_per_second(beam, 20_000, 5)
+    mj_s = 1.0 / mj_steps_per_second(beam)
     print(f"bare mj_step, beam model, one thread: {mj_s * 1e6:.1f} us")
     print(f"{'env':<24} {'base':<5} {'N':>4} {'threads':>7} {'steps/s':>9} {'ratio':>6}")
     for env_id in args.ids:
@@ -93,17 +78,17 @@ def main() -> None:
                                            vectorization_mode="vector_entry_point",
                                            threads=threads)
                     frame_skip = env.unwrapped.config.frame_skip
-                    rate = _rate(env, n, max(args.steps // n, 20), args.repeats)
+                    rate = env_steps_per_second(env, n, max(args.steps // n, 20), args.repeats)
                     ratio = rate * frame_skip * mj_s
                     print(f"{env_id:<24} {base:<5} {n:>4} {threads:>7} {rate:>9.0f} "
                           f"{ratio:>6.2f}", flush=True)
                     env.close()
-    ant_s = 1.0 / steps_per_second(ant_model(), 20_000, 5)
+    ant_s = 1.0 / mj_steps_per_second(ant_model())
     ant = gym.make("Ant-v5")
-    rate = _rate(ant, 1, args.steps, args.repeats)
+    rate = env_steps_per_second(ant, 1, args.steps, args.repeats)
     print(f"{'Ant-v5':<24} {'-':<5} {1:>4} {1:>7} {rate:>9.0f} {rate * 5 * ant_s:>6.2f}")
     ants = gym.vector.SyncVectorEnv([lambda: gym.make("Ant-v5") for _ in range(16)])
-    rate = _rate(ants, 16, args.steps // 16, args.repeats)
+    rate = env_steps_per_second(ants, 16, args.steps // 16, args.repeats)
     print(f"{'Ant-v5 SyncVectorEnv':<24} {'-':<5} {16:>4} {1:>7} {rate:>9.0f} "
           f"{rate * 5 * ant_s:>6.2f}")
 

@@ -8,33 +8,10 @@ Prints the median steps/s over repeats and the ratio to Ant, measured in the sam
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from pathlib import Path
 
-import mujoco
+from timing import ant_model, mj_steps_per_second
 
 from husky_gym.robot.model import build_model
-
-
-def ant_model() -> mujoco.MjModel:
-    import gymnasium.envs.mujoco as gym_mujoco
-
-    return mujoco.MjModel.from_xml_path(str(Path(gym_mujoco.__file__).parent / "assets/ant.xml"))
-
-
-def steps_per_second(model: mujoco.MjModel, steps: int, repeats: int) -> float:
-    data = mujoco.MjData(model)
-    rates = []
-    for _ in range(repeats):
-        if model.nkey:
-            mujoco.mj_resetDataKeyframe(model, data, 0)
-        else:
-            mujoco.mj_resetData(model, data)
-        start = time.perf_counter()
-        mujoco.mj_step(model, data, nstep=steps)
-        rates.append(steps / (time.perf_counter() - start))
-    return statistics.median(rates)
 
 
 def main() -> None:
@@ -44,7 +21,7 @@ def main() -> None:
     args = parser.parse_args()
     models = {"husky flat": build_model(scene="flat"), "husky beam": build_model(scene="beam"),
               "Ant-v5": ant_model()}
-    rates = {name: steps_per_second(m, args.steps, args.repeats) for name, m in models.items()}
+    rates = {name: mj_steps_per_second(m, args.steps, args.repeats) for name, m in models.items()}
     ant = rates["Ant-v5"]
     header = ("model", "timestep s", "steps/s", "vs Ant", "sim s per wall s")
     print(f"{header[0]:<12} {header[1]:>10} {header[2]:>10} {header[3]:>7} {header[4]:>17}")

@@ -39,10 +39,10 @@ import dataclasses
 import json
 import statistics
 import time
-from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
+from timing import per_call_s
 
 import husky_gym  # noqa: F401
 from husky_gym.control.linearize import (
@@ -145,21 +145,6 @@ def closed_loop(episodes: int, steps: int, seed: int, solver: str = "daqp"
     for env in envs.values():
         env.close()
     return records, mj_steps, env_dt
-
-
-def per_call_s(fn: Callable[[], object], repeats: int, inner: int,
-               prepare: Callable[[], object] | None = None) -> float:
-    """Median over ``repeats`` blocks of the time per call of ``inner`` calls of ``fn``."""
-    fn()  # warm-up
-    blocks = []
-    for _ in range(repeats):
-        if prepare is not None:
-            prepare()
-        start = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        blocks.append((time.perf_counter() - start) / inner)
-    return statistics.median(blocks)
 
 
 def model_steps(repeats: int, inner: int) -> dict[str, float]:

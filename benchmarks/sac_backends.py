@@ -7,7 +7,7 @@ share (16 robots of the native vector env, one gradient step of batch 256 per ve
 128x128 nets, gSDE off, learning_starts 1000, the recipe's env kwargs, one CPU thread each),
 for ``--steps`` env steps, alternating backends; prints env steps/s (median of ``--repeats``)
 and their ratio. Needs the ``jax`` extra (``pip install "husky-gym[jax]"``, SBX). Speed only,
-of plain SAC; ``benchmarks/offpolicy_table.py`` trains each algorithm's recipe on each backend
+of plain SAC; ``experiments/offpolicy_table.py`` trains each algorithm's recipe on each backend
 (``ResidualSAC`` and its SBX counterparts) and compares what they learn.
 """
 
@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import time
 
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
                       "intra_op_parallelism_threads=1")
 
 import torch  # noqa: E402
+from timing import learn_rate  # noqa: E402
 
 from husky_gym.training import hyperparams as hp  # noqa: E402
 from husky_gym.training.sb3_vec_env import make_sb3_vec_env  # noqa: E402
@@ -41,12 +41,9 @@ def rate(backend: str, steps: int, seed: int) -> float:
         from sbx import SAC
     model = SAC("MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, seed=seed,
                 verbose=0, **SHARED)
-    model.learn(2_000)  # compile (JAX) and warm up, outside the timing
-    start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    elapsed = time.perf_counter() - start
+    steps_per_s = learn_rate(model, 2_000, steps)
     env.close()
-    return steps / elapsed
+    return steps_per_s
 
 
 def main() -> None:

@@ -26,8 +26,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from mj_step_rate import steps_per_second  # this folder: the same bare-step timing
-from stepping import step_through
+from timing import mj_steps_per_second, random_actions, step_through
 
 import husky_gym  # noqa: F401
 from husky_gym.envs import signals
@@ -82,9 +81,8 @@ def _instrument(env: Any, clock: _Clock) -> None:
 def _run(env: Any, steps: int, seed: int, zero: bool, clock: _Clock) -> dict[str, float]:
     """ms per env step of each stage over one run of ``steps`` env steps."""
     shape = env.action_space.shape
-    rng = np.random.default_rng(seed)
     actions = (np.zeros((steps, *shape), dtype=np.float32) if zero
-               else rng.uniform(-1, 1, (steps, *shape)).astype(np.float32))
+               else random_actions(env, steps, seed))
     env.reset(seed=seed)
     clock.clear()
     wall = step_through(env, actions)
@@ -97,7 +95,7 @@ def _run(env: Any, steps: int, seed: int, zero: bool, clock: _Clock) -> dict[str
 def _measure_columns(args: argparse.Namespace, clock: _Clock) -> tuple[dict, float]:
     """Each (N, actions) column's medians, and the bare mj_step time, s."""
     beam = build_model(RobotParams(), SceneParams(name="beam"))
-    bare_s = 1.0 / steps_per_second(beam, 20_000, 5)
+    bare_s = 1.0 / mj_steps_per_second(beam)
     results = {}
     for n in args.robots:
         for kind in args.actions:

@@ -18,10 +18,10 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import gymnasium as gym
+from timing import learn_rate, seconds
 
 import husky_gym  # noqa: F401
 from husky_gym.training import hyperparams as hp
@@ -39,10 +39,7 @@ def ppo_fps(env_id: str, steps: int) -> float:
     env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=kwargs))
     model = PPO(params.policy, env, seed=0, device="cpu", verbose=0,
                 policy_kwargs=params.policy_kwargs, **params.algo_kwargs)
-    model.learn(params.algo_kwargs["n_steps"])  # warm-up: imports, first update
-    start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    return steps / (time.perf_counter() - start)
+    return learn_rate(model, params.algo_kwargs["n_steps"], steps)
 
 
 def threads_table(steps: int) -> None:
@@ -65,12 +62,10 @@ def threads_table(steps: int) -> None:
 
 def eval_wall_s(policies: list[str], episodes: int, workers: int) -> float:
     with tempfile.TemporaryDirectory() as out:
-        start = time.perf_counter()
-        subprocess.run([sys.executable, str(ROOT / "evaluate.py"), "--policies", *policies,
-                        "--envs", "HuskyNarrowPath-v1", "--episodes", str(episodes),
-                        "--workers", str(workers), "--out", out, "--no-plots",
-                        "--no-progress-bar"], check=True, capture_output=True)
-        return time.perf_counter() - start
+        command = [sys.executable, str(ROOT / "evaluate.py"), "--policies", *policies,
+                   "--envs", "HuskyNarrowPath-v1", "--episodes", str(episodes),
+                   "--workers", str(workers), "--out", out, "--no-plots", "--no-progress-bar"]
+        return seconds(lambda: subprocess.run(command, check=True, capture_output=True))
 
 
 def main() -> None:

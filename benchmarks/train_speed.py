@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import torch
+from timing import learn_rate
 
 from husky_gym.training import hyperparams as hp
 from husky_gym.training.trainer import _make_envs
@@ -32,10 +32,7 @@ def fps(env_id: str, vec_env: str, robots: int, steps: int, sim_threads: int = 1
     if params.normalize is not None:
         env = VecNormalize(env, **params.normalize)
     model = PPO(params.policy, env, seed=0, policy_kwargs=params.policy_kwargs or None, **kwargs)
-    model.learn(2048)
-    start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    rate = steps / (time.perf_counter() - start)
+    rate = learn_rate(model, 2048, steps)
     env.close()
     return rate
 

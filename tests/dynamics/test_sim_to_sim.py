@@ -1,6 +1,6 @@
 """Sim-to-sim: HROM and MuJoCo roll the same way under the same thrust step while standing.
 
-The comparison itself lives in ``benchmarks/sim_to_sim.py`` (it prints the table and draws the
+The comparison itself lives in ``experiments/sim_to_sim.py`` (it prints the table and draws the
 curves); this test runs its default case: 5 N bias on all EDFs, left EDFs +1 N each with the
 60 ms lag, 0.3 s, HROM at 1e-4 s. The step is small enough that every foot stays loaded in both
 models, so both stand on four feet throughout.
@@ -12,8 +12,8 @@ import numpy as np
 
 
 def test_roll_response_of_hrom_and_mujoco_agree_within_20_percent_over_0_3_s(
-        load_benchmark) -> None:
-    bench = load_benchmark("sim_to_sim")
+        load_experiment) -> None:
+    bench = load_experiment("sim_to_sim")
     hrom, mujoco = bench.run(step_n=1.0, bias_n=5.0, duration_s=0.3, hrom_dt_s=1e-4)
     # The comparison's premise: standing on all four feet, both rolling towards the right
     # (left EDFs push the left side up: positive roll).

@@ -5,20 +5,12 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 from husky_gym.envs import signals
 
 
-def _stages(monkeypatch, load_benchmark):
-    benchmarks = Path(__file__).resolve().parents[2] / "benchmarks"
-    monkeypatch.syspath_prepend(str(benchmarks))  # the script imports mj_step_rate beside it
-    return load_benchmark("step_stages")
-
-
-def test_a_stage_called_inside_another_counts_for_the_outer_one(monkeypatch,
-                                                                 load_benchmark) -> None:
-    bench = _stages(monkeypatch, load_benchmark)
+def test_a_stage_called_inside_another_counts_for_the_outer_one(load_benchmark) -> None:
+    bench = load_benchmark("step_stages")
     clock = bench._Clock()
     inner = clock.wrap("measure", lambda: time.sleep(0.02))
     outer = clock.wrap("reset", lambda: inner() or "done")
@@ -30,9 +22,8 @@ def test_a_stage_called_inside_another_counts_for_the_outer_one(monkeypatch,
     assert set(clock.seconds.values()) == {0.0}
 
 
-def test_runs_at_minimal_sizes_and_restores_the_signals(monkeypatch, load_benchmark,
-                                                       capsys) -> None:
-    bench = _stages(monkeypatch, load_benchmark)
+def test_runs_at_minimal_sizes_and_restores_the_signals(load_benchmark, capsys) -> None:
+    bench = load_benchmark("step_stages")
     before = {name: getattr(signals, name) for name in bench._SIGNAL_STAGES}
     results = bench.main(["--robots", "1", "2", "--steps", "400", "--repeats", "1"])
     assert {name: getattr(signals, name) for name in bench._SIGNAL_STAGES} == before

@@ -1,6 +1,8 @@
 """The lab's Stabilize against the pendulum PID and the thrust MPC, and the servos' current.
+Feeds docs/lab-setup.md#stabilize-against-the-pendulum-pid-and-the-mpc and
+docs/lab-setup.md#the-servos-power-draw.
 
-    python benchmarks/lab_setup.py [--episodes 20]
+    python experiments/lab_setup.py [--episodes 20]
 
 Table 1: success (no termination in 10 s) and RMS trunk roll of each thrust baseline
 (``stabilize``, ``pid``, ``mpc``; every one on ``base_thrust="none"``) on flat ground and on the

@@ -1,14 +1,15 @@
 """One training run on the pushed narrow path (SAC by default, any train.py algorithm): train.py
 with overrides of the env's entry in the algorithm's hyperparameter file, then evaluate.py on
 the nominal env; one JSON line per run.
+Feeds docs/results/index.md#off-policy-sac (the ablation table).
 
-    python benchmarks/sac_ablation.py NAME [--algo ppo|sac|tqc|crossq] [--backend sb3|sbx]
+    python experiments/sac_ablation.py NAME [--algo ppo|sac|tqc|crossq] [--backend sb3|sbx]
         [--set KEY=VALUE ...] [--policy-kwargs "dict(...)"] [--timesteps 200000]
         [--eval-freq 25000] [--eval-episodes 16] [--episodes 20]
         [--env HuskyNarrowPathPush-v2] [--out results/sac_ablation]
 
 The file is hyperparams/<algo>.yml for stable-baselines3 (torch), hyperparams/sbx/<algo>.yml
-for SBX (JAX; the default backend of tqc and crossq). benchmarks/offpolicy_table.py runs one
+for SBX (JAX; the default backend of tqc and crossq). experiments/offpolicy_table.py runs one
 such row per algorithm and backend and prints the table.
 
 ``--set`` values are YAML (``learning_starts=0``, ``ent_coef=auto_0.01``, ``use_sde=true``;

@@ -1,6 +1,7 @@
 """Forward speed on the 0.1 m beam against the gait's clock: what a speed command asks for.
+Feeds docs/environments/HuskyNarrowPathSpeed-v0.md (the clock against speed table).
 
-    python benchmarks/speed_clock.py [--robots 8] [--seconds 10] [--rates 0.5 1 1.25 1.5 1.75 2]
+    python experiments/speed_clock.py [--robots 8] [--seconds 10] [--rates 0.5 1 1.25 1.5 1.75 2]
 
 For each clock rate (``gait_rate``, the nominal gait x rate), ``--robots`` seeded robots of
 ``HuskyNarrowPath-v1`` under a base thrust controller walk the open-loop gait (zero action) for

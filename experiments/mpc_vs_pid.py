@@ -1,6 +1,7 @@
 """The linear MPC on the thrusters against the roll PID, on the same seeded episodes.
+Feeds docs/results/index.md#mpc-against-the-roll-pid and docs/results/tuning.md#thrust-mpc.
 
-    python benchmarks/mpc_vs_pid.py [--episodes 20] [--seed 0] [--envs ID ...]
+    python experiments/mpc_vs_pid.py [--episodes 20] [--seed 0] [--envs ID ...]
 
 Runs seeds seed .. seed+N-1 of each policy on HuskyNarrowPath-v1, HuskyNarrowPathPush-v2 and -v0
 (env + policy interface only) and prints, per env and policy: success rate (full 10 s),

@@ -1,6 +1,7 @@
 """The narrow-path ladder: beam width and push size in rungs, each baseline and agent per rung.
+Feeds docs/results/index.md#the-narrow-path-ladder and docs/environments/HuskyLine-v0.md.
 
-    python benchmarks/task_ladder.py [--episodes 20] [--workers 2]
+    python experiments/task_ladder.py [--episodes 20] [--workers 2]
         [--policies pid mpc ppo-narrowpath-push-v2]
 
 Rungs: ``HuskyNarrowPath-v1`` (0.1 m beam), ``HuskyLine-v0`` (0.05 m path), and

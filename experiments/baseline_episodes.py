@@ -1,6 +1,7 @@
 """Seeded episodes of the baselines on every registered id: how long each survives.
+Feeds docs/results/index.md#baselines.
 
-    python benchmarks/baseline_episodes.py [--episodes 10]
+    python experiments/baseline_episodes.py [--episodes 10]
 
 Prints, per id and policy: success rate (full 10 s), median episode length, median RMS roll,
 median distance, and the failure reasons seen. The same seeds serve every policy.

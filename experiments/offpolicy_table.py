@@ -1,9 +1,10 @@
 """Algorithm x backend on the pushed narrow path, in one series of runs: a table.
+Feeds docs/results/index.md#algorithms-and-backends.
 
-    python benchmarks/offpolicy_table.py [--cells ppo/sb3 sac/sb3 sac/sbx tqc/sbx crossq/sbx]
+    python experiments/offpolicy_table.py [--cells ppo/sb3 sac/sb3 sac/sbx tqc/sbx crossq/sbx]
         [--seeds 0] [--episodes 100] [--out results/offpolicy_table] [--table-only]
 
-Each cell is one ``benchmarks/sac_ablation.py`` run per seed with the algorithm's default
+Each cell is one ``experiments/sac_ablation.py`` run per seed with the algorithm's default
 recipe for ``HuskyNarrowPathPush-v2`` (``hyperparams/<algo>.yml`` for stable-baselines3,
 ``hyperparams/sbx/<algo>.yml`` for SBX; each entry's own n_timesteps), one after the other, so
 the speeds compare within the series. A run's row: training wall time (train.py's whole run:
@@ -84,7 +85,7 @@ def main() -> None:
         for seed in args.seeds:
             for cell in args.cells:
                 algo, backend = cell.split("/")
-                cmd = [sys.executable, str(ROOT / "benchmarks" / "sac_ablation.py"),
+                cmd = [sys.executable, str(ROOT / "experiments" / "sac_ablation.py"),
                        run_name(cell, seed), "--algo", algo, "--backend", backend,
                        "--seed", str(seed), "--episodes", str(args.episodes),
                        "--out", str(args.out)]

@@ -1,6 +1,7 @@
 """Sim-to-sim: the roll response of the HROM and of MuJoCo to the same thrust step while standing.
+Feeds docs/results/tuning.md#the-reduced-order-model-against-mujoco.
 
-    python benchmarks/sim_to_sim.py [--step 1.0] [--bias 5.0] [--duration 0.3] [--window 0.3]
+    python experiments/sim_to_sim.py [--step 1.0] [--bias 5.0] [--duration 0.3] [--window 0.3]
                                     [--hrom-dt 1e-4] [--out results/sim_to_sim.png] [--diagnose]
 
 Both models stand on flat ground with a bias thrust on all four EDFs (default 5 N each):
