@@ -23,8 +23,8 @@ HuskyNarrowPath-v1: &narrowpath
 # The pushed narrow path with domain randomisation on top of the thrust MPC, with PPO's env
 # kwargs (base_thrust mpc, 1 cm residuals, cone cost 0.5, the randomisation ranges), 16 robots
 # of the native vector env, one gradient step of batch 256 per vector step (update-to-data
-# 1/16). The gradient step is the cost on this CPU (benchmarks/sac_time_breakdown.py, one
-# thread: 6.4 ms with 128x128 nets, 14 ms with 256x256, against 2.5 ms for stepping all 16
+# 1/16). The gradient step is the cost on this CPU (benchmarks/sac_time_breakdown.py of
+# release 0.1.0, one thread: 6.4 ms with 128x128 nets, 14 ms with 256x256, against 2.5 ms for stepping all 16
 # robots); 128x128 trains 1.45x faster than 256x256 with the same 100 % success.
 # Plain SAC with these settings learns nothing (0 % success on 20 nominal episodes after 200k
 # steps, with or without the 10k-step uniform warm-up, with or without gSDE): the actor's mean
@@ -34,7 +34,7 @@ HuskyNarrowPath-v1: &narrowpath
 # base controller unless the critic pays for more: 0 % without it, 100 % with it) and
 # mean_init_gain 0.01 (the policy starts at the base controller). 99-100 % success on 100
 # nominal episodes after 200k steps for seeds 0-2 (3-4 min each; the shipped
-# sac-narrowpath-push is seed 1; ablations: benchmarks/sac_ablation.py). log_std_init applies
+# sac-narrowpath-push is seed 1; ablations: experiments/sac_ablation.py). log_std_init applies
 # only with gSDE (use_sde): SB3's plain SAC actor has a state-dependent log-std head
 # initialised near 0 (std ~1, every residual at full-scale noise), which is what made the
 # earlier runs fly. No warm-up (learning_starts 0):
