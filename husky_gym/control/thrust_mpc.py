@@ -57,7 +57,7 @@ def support_pendulum(hrom: HROM) -> tuple[float, float]:
 
 
 def default_params() -> MPCParams:
-    """The tuned defaults (``benchmarks/mpc_vs_pid.py``; the sweeps: docs, Results / tuning).
+    """The tuned defaults (``experiments/mpc_vs_pid.py``; the sweeps: docs, Results / tuning).
 
     Horizon 10 steps of 10 ms (one env step) with the Riccati cost-to-go as terminal weight;
     state weights on (phi, pitch, phi_dot, w_y), input weights on the (Fz, Mx, My) deviation

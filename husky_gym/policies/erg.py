@@ -20,7 +20,7 @@ from husky_gym.control.erg import ERGParams, SpeedGovernor
 from husky_gym.policies.base import Policy
 
 # Forward speed (m/s) of the open-loop gait on the 0.1 m beam under the thrust MPC at clocks of
-# 0.5-1.5 x nominal (``python benchmarks/speed_clock.py``, 8 seeded robots, 10 s): the feed-
+# 0.5-1.5 x nominal (``python experiments/speed_clock.py``, 8 seeded robots, 10 s): the feed-
 # forward map from a commanded speed to the clock, interpolated linearly, held at the ends.
 CLOCK_FOR_SPEED = ((0.5, 0.101), (0.75, 0.143), (1.0, 0.185), (1.25, 0.282), (1.5, 0.453))
 

@@ -5,7 +5,7 @@ within the first few hundred gradient steps: the young critic's slope in the act
 immediate reward of more forward thrust, with the fall it causes a hundred steps later not yet
 bootstrapped back) is followed by Adam on every weight of the actor's mean head at once, and the
 mean residual reaches +-0.5..0.8 of full scale in 4000 env steps even at a learning rate of
-3e-5 (benchmarks/sac_ablation.py; the shipped PPO agent's mean |action| is 0.05-0.2). Three
+3e-5 (experiments/sac_ablation.py; the shipped PPO agent's mean |action| is 0.05-0.2). Three
 changes, each off by default so ``ResidualSAC()`` is ``SAC()``:
 
 * ``mean_init_gain``: the actor's mean head scaled by this at construction (SB3's default
