@@ -49,7 +49,7 @@ demo: $(STAMP)
 	@echo "  results/eval/<env id>/   traces.png and one MP4 per policy, for each env"
 
 test: $(STAMP)
-	$(PY) -m ruff check husky_gym tests benchmarks experiments train.py evaluate.py
+	$(PY) -m ruff check husky_gym tests benchmarks experiments docs train.py evaluate.py
 	$(PY) -m pytest -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 # The RLlib backend (train.py --backend rllib) in a venv of its own: ray[rllib] pins gymnasium
@@ -81,7 +81,7 @@ $(DOCS_STAMP): $(STAMP) pyproject.toml
 	touch $(DOCS_STAMP)
 
 lint: $(STAMP)
-	$(PY) -m ruff check husky_gym tests benchmarks experiments train.py evaluate.py
+	$(PY) -m ruff check husky_gym tests benchmarks experiments docs train.py evaluate.py
 
 clean:
 	rm -rf $(VENV) $(RAY_VENV) results site *.egg-info

@@ -1,10 +1,15 @@
 """MkDocs hook: replace the ``<!-- husky-gym: ... -->`` markers with generated tables.
 
-The tables come from ``husky_gym.docs_tables`` (EnvConfig's field docstrings, the observation
+The tables come from ``docs/tables.py`` (EnvConfig's field docstrings, the observation
 layout, the info docs, the argument parsers), so the docs cannot drift from the code.
 """
 
-from husky_gym.docs_tables import render
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # docs/tables.py beside this hook
+
+from tables import render  # noqa: E402
 
 
 def on_page_markdown(markdown, page, config, files):  # noqa: ARG001 (MkDocs' signature)

@@ -22,7 +22,7 @@ import numpy as np
 
 import husky_gym  # noqa: F401
 from husky_gym.envs import PUSHES
-from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
+from husky_gym.evaluation import EnvSpec, evaluate, summarise
 
 CELLS = (("flat", "HuskyWalk-v1", {}), ("flat, pushes", "HuskyWalk-v1", PUSHES),
          ("beam", "HuskyNarrowPath-v1", {}), ("beam, pushes", "HuskyNarrowPathPush-v2", {}))

@@ -32,7 +32,7 @@ from husky_gym.control.push_limits import (
     episode_ceiling,
 )
 from husky_gym.envs import EPISODE_S, PUSHES
-from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
+from husky_gym.evaluation import EnvSpec, evaluate, summarise
 
 IMPULSES_NS = (0.6, 0.9, 1.2, 1.5, 1.8, 2.1, 2.4)
 RUNGS = (1.0, 1.5, 2.0)  # push_scale of the v1 pushes (HuskyNarrowPathPush-v2's ladder)

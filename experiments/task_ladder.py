@@ -17,7 +17,7 @@ import argparse
 import warnings
 
 import husky_gym  # noqa: F401
-from husky_gym.training.evaluation import EnvSpec, evaluate, summarise
+from husky_gym.evaluation import EnvSpec, evaluate, summarise
 
 NOMINAL = {"friction_range": (1.0, 1.0), "trunk_mass_range": (1.0, 1.0),
            "thrust_gain_range": (1.0, 1.0), "beam_width_range": (1.0, 1.0)}

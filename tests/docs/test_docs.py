@@ -1,25 +1,38 @@
 """The docs cover the code: every env kwarg, info key and CLI flag is documented at its one
 source and appears on the generated pages; every page renders; the README stays short.
 
-Reads the generator's output and the pages' Markdown (``husky_gym.docs_tables``); MkDocs is
+Reads the generator's output and the pages' Markdown (``docs/tables.py``); MkDocs is
 not needed (``make docs`` runs the full build with --strict).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import re
+import sys
 from pathlib import Path
 
 import pytest
 
-from husky_gym import docs_tables
 from husky_gym.envs import ENV_IDS, LATEST_IDS
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.signals import FAILURES, INFO_DOCS, INFO_KEYS, REWARD_TERMS
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
+
+
+def _load_tables():
+    """docs/tables.py, the generator of the pages' tables, as a module."""
+    spec = importlib.util.spec_from_file_location("husky_docs_tables", DOCS / "tables.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+docs_tables = _load_tables()
 PAGES = sorted(DOCS.rglob("*.md"))
 FIELDS = [f.name for f in dataclasses.fields(EnvConfig)]
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import husky_gym  # noqa: F401
-from husky_gym import policies
+from husky_gym import evaluation, policies
 from husky_gym.evaluation import (
     EnvSpec,
     batchable,
@@ -18,7 +18,6 @@ from husky_gym.evaluation import (
     run_episode,
     runner,
 )
-from husky_gym import evaluation
 
 ENV = "HuskyNarrowPathPush-v2"
 TIMED = "control_time_us"  # a wall-clock measurement: the one field that may differ

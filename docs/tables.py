@@ -301,7 +301,7 @@ def versions(env_id: str) -> str:
     """The version history of the id's task, this id's version in bold."""
     task, version = _task(env_id), env_id.rsplit("-", 1)[1]
     if version not in dict(VERSIONS.get(task, [])):
-        raise ValueError(f"{env_id} has no entry in docs_tables.VERSIONS")
+        raise ValueError(f"{env_id} has no entry in docs/tables.py's VERSIONS")
     lines = []
     for v, text in VERSIONS[task]:
         name = f"**{task}-{v}**" if v == version else f"{task}-{v}"
