@@ -7,7 +7,7 @@
 Ctrl-C saves at the end of the current rollout, prints the resume command and exits with 130.
 """
 
-from husky_gym.training.trainer import main
+from husky_gym.training.driver import main
 
 if __name__ == "__main__":
     main()

@@ -19,7 +19,7 @@ import torch
 from timing import learn_rate
 
 from husky_gym.training import hyperparams as hp
-from husky_gym.training.trainer import _make_envs
+from husky_gym.training.sb3 import make_envs as _make_envs
 
 
 def fps(env_id: str, vec_env: str, robots: int, steps: int, sim_threads: int = 1) -> float:

@@ -118,7 +118,7 @@ def field_docs(cls: type = EnvConfig) -> dict[str, str]:
 def parsers() -> dict[str, argparse.ArgumentParser]:
     """The command lines the docs list: ``train`` (train.py) and ``evaluate`` (evaluate.py)."""
     from husky_gym.evaluation.cli import build_parser as evaluate_parser
-    from husky_gym.training.trainer import build_parser as train_parser
+    from husky_gym.training.driver import build_parser as train_parser
 
     return {"train": train_parser(), "evaluate": evaluate_parser()}
 

@@ -114,15 +114,22 @@ def save_npz(path: Path, **arrays: Any) -> None:
 
 
 def remove_temporary_files(run: Path) -> list[Path]:
-    """Temporary files a killed writer left in the run folder and its checkpoints/."""
+    """Removes the temporary files and folders a killed writer left in the run folder and its
+    checkpoints/, and returns them."""
+    import shutil
+
     removed = []
-    for folder in (run, run / "checkpoints"):
+    for folder in (run, run / CHECKPOINTS_DIR):
         if folder.is_dir():
             for p in folder.iterdir():
-                if p.is_file() and TEMP_RE.match(p.name):
-                    with contextlib.suppress(OSError):
+                if not TEMP_RE.match(p.name):
+                    continue
+                with contextlib.suppress(OSError):
+                    if p.is_dir():  # a checkpoint folder written before its rename
+                        shutil.rmtree(p)
+                    else:
                         p.unlink()
-                        removed.append(p)
+                    removed.append(p)
     return removed
 
 
@@ -159,7 +166,9 @@ def read_yaml(path: Path, what: str) -> dict[str, Any]:
 
     try:
         data = yaml.safe_load(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+    except yaml.YAMLError as err:
+        raise ValueError(f"{what} {path} is not valid YAML: {err}") from err
+    except (OSError, UnicodeDecodeError) as err:
         raise ValueError(f"{what} {path} is unreadable: {err}") from err
     if data is None:
         return {}

@@ -82,7 +82,7 @@ class _Objective:
     def __call__(self, trial: Any) -> float:
         import optuna
 
-        from husky_gym.training.trainer import TrainArgs, train
+        from husky_gym.training.driver import TrainArgs, train
 
         a = self.args
         values = {name: sample(trial) for name, sample in SPACES[a.algo].items()}

@@ -194,21 +194,21 @@ def test_evaluation_leaves_a_trained_curriculum_out(monkeypatch) -> None:
 def test_training_evaluations_leave_the_curriculum_out(monkeypatch, tmp_path) -> None:
     """The training env moves each robot's level; its evaluation env runs the kwargs' own
     conditions, so evaluation returns (and the best model picked from them) compare."""
-    from husky_gym.training import trainer
+    from husky_gym.training import driver, sb3
 
     made = []
-    make = trainer._make_envs
+    make = sb3.make_envs
 
     def recording(env_id, vec_env, n, env_kwargs, *args, **kwargs):
         made.append(dict(env_kwargs))
         return make(env_id, vec_env, n, env_kwargs, *args, **kwargs)
 
-    monkeypatch.setattr(trainer, "_make_envs", recording)
+    monkeypatch.setattr(sb3, "make_envs", recording)
     hp = tmp_path / "tiny.yml"
     hp.write_text("HuskyNarrowPathPush-v2:\n  n_timesteps: 64\n  policy: 'MlpPolicy'\n"
                   "  n_envs: 2\n  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n"
                   "  policy_kwargs: \"dict(net_arch=[8])\"\n")
-    trainer.train(trainer.TrainArgs(
+    driver.train(driver.TrainArgs(
         env="HuskyNarrowPathPush-v2", algo="ppo", hyperparams=str(hp), run_dir=str(tmp_path),
         env_kwargs=dict(CURRICULUM), eval_freq=32, eval_episodes=1, progress_bar=False,
         verbose=0))

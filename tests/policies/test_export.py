@@ -14,7 +14,7 @@ from gymnasium import spaces
 import husky_gym  # noqa: F401
 from husky_gym.policies.agent import AgentPolicy
 from husky_gym.policies.export import build_module, export, load_agent, main, read_metadata
-from husky_gym.training.trainer import TrainArgs, train
+from husky_gym.training.driver import TrainArgs, train
 
 # Separate files: the trainer reads one entry per env id from the file it is given.
 TINY_PPO = """

@@ -8,7 +8,7 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
-from husky_gym.training.trainer import TrainArgs, train
+from husky_gym.training.driver import TrainArgs, train
 
 BUDGET_STEPS = 60_000  # about 3-4 minutes on 2 cores
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from husky_gym.training.trainer import _make_envs
+from husky_gym.training.sb3 import make_envs as _make_envs
 
 
 def _train(vec_env: str) -> tuple[np.ndarray, list[float]]:

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from husky_gym.training import trainer
+from husky_gym.training import sb3 as trainer
+from husky_gym.training.driver import TrainArgs, train
 from husky_gym.training.progress import ProgressLogCallback
-from husky_gym.training.trainer import TrainArgs, train
 
 TINY = """
 HuskyWalk-v1:

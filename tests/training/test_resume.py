@@ -18,7 +18,8 @@ import pytest
 import yaml
 
 import husky_gym  # noqa: F401
-from husky_gym.training.trainer import TrainArgs, find_checkpoint, main, parse_args, train
+from husky_gym.training.driver import TrainArgs, main, parse_args, train
+from husky_gym.training.sb3 import find_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 # 64-step rollouts; evaluations and checkpoints every 128 steps; 50-step episodes.

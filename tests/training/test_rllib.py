@@ -106,7 +106,7 @@ def test_unmapped_hyperparameters_are_refused() -> None:
 
 
 def test_rllib_flags_need_the_rllib_backend(capsys: pytest.CaptureFixture) -> None:
-    from husky_gym.training.trainer import main
+    from husky_gym.training.driver import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--num-env-runners", "2", "--env", ENV])
@@ -117,7 +117,7 @@ def test_rllib_flags_need_the_rllib_backend(capsys: pytest.CaptureFixture) -> No
 
 
 def rb_namespace(argv: list[str]):
-    from husky_gym.training.trainer import build_parser
+    from husky_gym.training.driver import build_parser
 
     return build_parser().parse_args(argv)
 

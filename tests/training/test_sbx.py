@@ -17,8 +17,8 @@ pytest.importorskip("sbx")
 import husky_gym  # noqa: E402,F401
 from husky_gym.policies.agent import AgentPolicy  # noqa: E402
 from husky_gym.training import hyperparams as hp  # noqa: E402
+from husky_gym.training.driver import TrainArgs, train  # noqa: E402
 from husky_gym.training.residual_sbx import SBX_CLASSES  # noqa: E402
-from husky_gym.training.trainer import TrainArgs, train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = """

@@ -5,8 +5,8 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
+from husky_gym.envs.kwargs import parse_env_kwargs
 from husky_gym.training.ship import _overrides
-from husky_gym.training.trainer import parse_env_kwargs
 
 
 def test_the_reproduce_command_gives_train_py_the_run_s_env_kwargs_back() -> None:

@@ -16,9 +16,11 @@ import pytest
 
 import husky_gym  # noqa: F401
 from husky_gym import policies
+from husky_gym.envs.kwargs import parse_env_kwargs
 from husky_gym.evaluation import METRICS, EnvSpec, evaluate, write_report
 from husky_gym.policies.agent import AgentPolicy
-from husky_gym.training.trainer import TrainArgs, find_checkpoint, parse_env_kwargs, train
+from husky_gym.training.driver import TrainArgs, train
+from husky_gym.training.sb3 import find_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = """
@@ -114,7 +116,7 @@ def test_interrupt_saves_a_resumable_checkpoint(tmp_path, tiny_hyperparams, monk
     from stable_baselines3 import PPO
 
     from husky_gym.training.callbacks import EnvSignalsCallback
-    from husky_gym.training.trainer import TrainingInterrupted
+    from husky_gym.training.driver import TrainingInterrupted
 
     real_on_step = EnvSignalsCallback._on_step
 

@@ -5,6 +5,10 @@
     python train.py --backend rllib --address HEAD:6379 ...     # join a running Ray cluster
     python train.py --resume runs/rllib-ppo/HuskyNarrowPath-v1_1
 
+A backend of the one driver (``husky_gym.training.driver``): the command line, planning,
+resuming, the run folder and the signals are the driver's; this module builds RLlib's PPO for a
+plan and runs its training iterations.
+
 RLlib's new API stack: EnvRunner actors sample, a Learner (in this process, or ``--num-learners``
 Ray actors) updates the RLModule. Each EnvRunner builds the id's native vector env
 (``HuskyVectorEnv``, ``gym.make_vec(..., vectorization_mode="vector_entry_point")``) from a
@@ -35,29 +39,37 @@ beside the baselines without Ray installed. Needs the ``ray`` extra (``pip insta
 
 from __future__ import annotations
 
-import argparse
+import contextlib
 import dataclasses
 import inspect
 import math
 import os
 import re
-import shlex
 import shutil
-import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import yaml
 from gymnasium.vector import AutoresetMode
 
 from husky_gym import runs
 from husky_gym.envs.config import without_curriculum
 from husky_gym.training import hyperparams as hp
+from husky_gym.training.backend import Backend, ResumePoint
+from husky_gym.training.driver import (
+    EVAL_SEED_OFFSET,
+    MAX_EVAL_ROBOTS,
+    PROGRESS_INTERVAL_S,
+    Plan,
+    StopOnSigint,
+    TrainArgs,
+    TrainingInterrupted,
+    resume_command,
+    session_seed,
+)
 
 ALGO_DIR = "rllib-ppo"  # run folders: <run dir>/rllib-ppo/<env>_<n>/
 ENV_PREFIX = "husky_gym:"  # the RLlib env name of an id: husky_gym:<id>
@@ -66,56 +78,12 @@ ACTOR_FILE, BEST_ACTOR_FILE = "actor.pt", "best_actor.pt"
 # What the EnvRunners' env keeps of the info, for the episode metrics (the rest is dropped
 # before RLlib copies it into every step of its episodes).
 INFO_KEYS = ("failure", "x_position")
-DEFAULTS: dict[str, Any] = {"env": "HuskyNarrowPath-v1", "seed": 0, "run_dir": "runs",
-                            "eval_freq": 20_000, "eval_episodes": 5, "checkpoint_freq": 50_000,
-                            "num_env_runners": 2, "num_learners": 0}
-PROGRESS_INTERVAL_S = 20.0
-_EVAL_SEED_OFFSET = 10_000
-_MAX_EVAL_ROBOTS = 16
+LAYOUT_DEFAULTS = {"num_env_runners": 2, "num_learners": 0}
 # SB3 PPO keywords the mapping reads; any other keyword must keep SB3's default.
 _MAPPED = ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
            "clip_range", "ent_coef", "vf_coef", "max_grad_norm")
 _IGNORED = ("stats_window_size",)  # logging only
 _POLICY_KWARGS = ("net_arch", "log_std_init", "ortho_init")
-
-
-@dataclass
-class RLlibArgs:
-    """The command line of ``train.py --backend rllib``; logged as args.yml in the run folder.
-
-    ``None`` means "not given": a new run takes the default (``DEFAULTS``, or the hyperparameter
-    file), a resumed run the value it recorded.
-    """
-
-    env: str | None = None
-    timesteps: int | None = None
-    seed: int | None = None
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    hyperparams: str | None = None
-    run_dir: str | None = None
-    resume: str | None = None
-    num_env_runners: int | None = None  # EnvRunner actors (0: sample in this process)
-    envs_per_runner: int | None = None  # robots in each runner's vector env
-    num_learners: int | None = None  # Learner actors (0: learn in this process)
-    address: str | None = None  # a Ray cluster to join; None: start Ray on this machine
-    eval_freq: int | None = None
-    eval_episodes: int | None = None
-    checkpoint_freq: int | None = None
-    threads: int = 1  # torch threads of this process (the Learner's)
-    sim_threads: int = 1  # C threads stepping MuJoCo in each runner's vector env
-    device: str = "auto"
-    progress_bar: bool = True
-    verbose: int = 1
-    backend: str = "rllib"
-    algo: str = "ppo"
-
-
-class TrainingInterrupted(KeyboardInterrupt):
-    """Ctrl-C during training, after the state was saved (``saved``: its checkpoint)."""
-
-    def __init__(self, run: Path, steps: int, saved: Path | None) -> None:
-        super().__init__(f"interrupted at step {steps}")
-        self.run, self.steps, self.saved = run, steps, saved
 
 
 # ------------------------------------------------------------------------ the workers' env
@@ -307,7 +275,7 @@ def rllib_settings(params: hp.Hyperparams, robots: int, where: str) -> dict[str,
 
 
 def ppo_config(settings: dict[str, Any], env_id: str, env_kwargs: dict[str, Any],
-               args: RLlibArgs, seed: int) -> Any:
+               args: TrainArgs, seed: int) -> Any:
     """The ``PPOConfig`` of a run: its recorded ``settings`` with the session's layout."""
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
@@ -391,7 +359,7 @@ def actor_module(algo: Any, env_id: str, env_kwargs: dict[str, Any], source: str
     import torch
     from torch import nn
 
-    from husky_gym.policies.export import FORMAT_VERSION, DeployedActor, jsonable
+    from husky_gym.policies.export import DeployedActor, jsonable
 
     module = algo.get_module()
     layers = [copy.deepcopy(module.encoder.actor_encoder.net.mlp),
@@ -415,7 +383,7 @@ def actor_module(algo: Any, env_id: str, env_kwargs: dict[str, Any], source: str
         mean, divisor, clip = stats
         var = divisor ** 2  # DeployedActor divides by sqrt(var + 0)
     metadata = {
-        "format_version": FORMAT_VERSION, "format": "torchscript", "algo": "PPO",
+        "format_version": runs.EXPORT_FORMAT_VERSION, "format": "torchscript", "algo": "PPO",
         "backend": "rllib", "source": source, "env_id": env_id,
         "env_kwargs": jsonable(env_kwargs), "obs_dim": obs_dim,
         "action_dim": int(space.shape[0]), "action_low": space.low.tolist(),
@@ -439,11 +407,9 @@ def save_actor(module: Any, path: Path) -> None:
 
     import torch
 
-    from husky_gym.policies.export import METADATA_FILE
-
     buffer = io.BytesIO()
     torch.jit.save(torch.jit.script(module), buffer,
-                   _extra_files={METADATA_FILE: module.metadata_json})
+                   _extra_files={runs.METADATA_FILE: module.metadata_json})
     runs.atomic_write(path, lambda f: f.write(buffer.getvalue()))
 
 
@@ -479,28 +445,6 @@ def evaluate_actor(module: Any, env_id: str, env_kwargs: dict[str, Any], seeds: 
 # ------------------------------------------------------------------------ run folders
 
 
-def is_rllib_run(path: str | Path | None) -> bool:
-    """Whether ``path`` is a run folder of this backend (its args.yml says ``backend:
-    rllib``), or a checkpoint inside one."""
-    if path is None:
-        return False
-    path = Path(path)
-    run = _run_of(path)
-    args = run / "args.yml"
-    if not args.is_file():
-        return False
-    try:
-        return (yaml.safe_load(args.read_text()) or {}).get("backend") == "rllib"
-    except yaml.YAMLError:
-        return False
-
-
-def _run_of(path: Path) -> Path:
-    if path.parent.name == "checkpoints":
-        return path.parent.parent
-    return path
-
-
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
     """(steps, folder) of the run's complete RLlib checkpoints, oldest first."""
     found = []
@@ -509,12 +453,6 @@ def checkpoints(run: Path) -> list[tuple[int, Path]]:
         if m and p.is_dir() and (p / "rllib_checkpoint.json").is_file():
             found.append((int(m.group(1)), p))
     return sorted(found)
-
-
-def new_run_folder(root: Path, env_id: str) -> Path:
-    from husky_gym.training.trainer import new_run_folder as make
-
-    return make(root, ALGO_DIR, env_id)
 
 
 def _save_checkpoint(algo: Any, run: Path, steps: int) -> Path:
@@ -530,160 +468,10 @@ def _save_checkpoint(algo: Any, run: Path, steps: int) -> Path:
     return final
 
 
-def _remove_temporaries(run: Path) -> None:
-    runs.remove_temporary_files(run)
-    for p in (run / "checkpoints").glob(".rllib_*.tmp"):
-        shutil.rmtree(p, ignore_errors=True)
-
-
-# ------------------------------------------------------------------------ planning
-
-
-@dataclass
-class _Plan:
-    args: RLlibArgs  # every recorded argument filled in
-    params: hp.Hyperparams
-    config: dict[str, Any]  # as config.yml holds it
-    settings: dict[str, Any]
-    total: int
-    run: Path | None = None
-    checkpoint: tuple[int, Path] | None = None
-    history: runs.EvalHistory = field(default_factory=runs.EvalHistory)
-
-
-def _check(args: RLlibArgs) -> None:
-    for name in ("timesteps", "envs_per_runner", "eval_freq", "eval_episodes",
-                 "checkpoint_freq", "threads", "sim_threads"):
-        value = getattr(args, name)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                  or value < 1):
-            raise ValueError(f"--{name.replace('_', '-')} must be an integer >= 1, "
-                             f"got {value!r}")
-    for name in ("seed", "num_env_runners", "num_learners"):
-        value = getattr(args, name)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                  or value < 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be an integer >= 0, "
-                             f"got {value!r}")
-
-
-def _layout(args: RLlibArgs, n_envs: int) -> RLlibArgs:
-    """Runners and robots per runner filled in: by default the file's n_envs spread over the
-    runners (at least one robot each)."""
-    runners = DEFAULTS["num_env_runners"] if args.num_env_runners is None \
-        else args.num_env_runners
-    per_runner = args.envs_per_runner or max(1, math.ceil(n_envs / max(runners, 1)))
-    learners = DEFAULTS["num_learners"] if args.num_learners is None else args.num_learners
-    return dataclasses.replace(args, num_env_runners=runners, envs_per_runner=per_runner,
-                               num_learners=learners)
-
-
-def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
-    import husky_gym  # noqa: F401  (registers the ids)
-
-    if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; Husky ids: "
-                         f"{sorted(k for k in gym.registry if k.startswith('Husky'))}")
-    try:
-        gym.make(env_id, **env_kwargs).close()
-    except TypeError as err:
-        raise ValueError(f"env kwargs {env_kwargs} do not make {env_id}: {err}") from err
-
-
-def _plan_new(args: RLlibArgs) -> _Plan:
-    from husky_gym.training.trainer import _round_trip
-
-    given = {k: v for k, v in DEFAULTS.items()
-             if k in ("env", "seed", "run_dir", "eval_freq", "eval_episodes",
-                      "checkpoint_freq") and getattr(args, k) is None}
-    args = dataclasses.replace(args, **given)
-    path = Path(args.hyperparams) if args.hyperparams else None
-    params = hp.load("ppo", args.env, path)
-    args = _layout(args, params.n_envs)
-    robots = max(args.num_env_runners, 1) * args.envs_per_runner
-    env_kwargs = {**params.env_kwargs, **args.env_kwargs}
-    where = f"{path or hp.HYPERPARAMS_DIR / 'ppo.yml'}: {args.env}"
-    settings = rllib_settings(params, robots, where)
-    config = _round_trip({**dataclasses.asdict(params), "env_kwargs": env_kwargs,
-                          "n_envs": robots,
-                          "n_timesteps": args.timesteps or params.n_timesteps,
-                          "rllib": settings})
-    params = hp.Hyperparams.from_config({k: v for k, v in config.items() if k != "rllib"},
-                                        "config")
-    _check_env(args.env, params.env_kwargs)
-    args = dataclasses.replace(args, env_kwargs=dict(params.env_kwargs))
-    return _Plan(args=args, params=params, config=config, settings=config["rllib"],
-                 total=params.n_timesteps)
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
-    if not path.is_file():
-        raise ValueError(f"--resume: {path.parent} has no {path.name}; it is not a run folder "
-                         "of the RLlib backend")
-    value = yaml.safe_load(path.read_text())
-    if not isinstance(value, dict):
-        raise ValueError(f"--resume: {path} must hold a mapping")
-    return value
-
-
-def _plan_resume(args: RLlibArgs) -> _Plan:
-    target = Path(args.resume)
-    run = _run_of(target) if target.is_dir() else None
-    if run is None or not is_rllib_run(run):
-        raise ValueError(f"--resume: {target} is not a run folder of the RLlib backend (no "
-                         "args.yml with backend: rllib)")
-    config = _read_yaml(run / "config.yml")
-    recorded = _read_yaml(run / "args.yml")
-    settings = config.get("rllib")
-    if not isinstance(settings, dict):
-        raise ValueError(f"--resume: {run / 'config.yml'} has no rllib settings")
-    params = hp.Hyperparams.from_config({k: v for k, v in config.items() if k != "rllib"},
-                                        str(run / "config.yml"))
-    for name in ("env", "seed", "eval_freq", "eval_episodes", "checkpoint_freq"):
-        given = getattr(args, name)
-        if given is not None and given != recorded.get(name):
-            raise ValueError(f"--resume {run}: --{name.replace('_', '-')} is {given!r} but the "
-                             f"run's is {recorded.get(name)!r} (args.yml); leave it out to "
-                             "resume with the run's value")
-    for key, value in args.env_kwargs.items():
-        if params.env_kwargs.get(key, object()) != value:
-            raise ValueError(f"--resume {run}: --env-kwargs {key}={value!r} differs from the "
-                             f"run's env kwargs {params.env_kwargs} (config.yml)")
-    if args.hyperparams is not None:
-        raise ValueError(f"--resume {run}: the run's hyperparameters are its config.yml; leave "
-                         "--hyperparams out")
-    newest = checkpoints(run)
-    found = newest[-1] if newest else None
-    if target != run:  # a checkpoint folder given: it must be the newest
-        m = CHECKPOINT_RE.match(target.name)
-        if not m or found is None or found[1].resolve() != target.resolve():
-            raise ValueError(f"--resume {target}: resume the run folder ({run}) from its "
-                             "newest checkpoint")
-    total = params.n_timesteps
-    if args.timesteps is not None and args.timesteps != total:
-        if args.timesteps < total:
-            raise ValueError(f"--resume {run}: --timesteps {args.timesteps} is below the run's "
-                             f"total of {total} steps; it may only extend the run")
-        total = args.timesteps
-    layout = {k: (getattr(args, k) if getattr(args, k) is not None else recorded.get(k))
-              for k in ("num_env_runners", "envs_per_runner", "num_learners")}
-    resolved = dataclasses.replace(
-        args, env=recorded["env"], seed=recorded["seed"], env_kwargs=dict(params.env_kwargs),
-        run_dir=str(run.parent.parent), eval_freq=recorded["eval_freq"],
-        eval_episodes=recorded["eval_episodes"], checkpoint_freq=recorded["checkpoint_freq"],
-        address=args.address, **layout)
-    resolved = _layout(resolved, params.n_envs)
-    _check_env(resolved.env, params.env_kwargs)
-    steps = found[0] if found else 0
-    history = runs.EvalHistory.load(run / "evaluations.npz").up_to(steps)
-    return _Plan(args=resolved, params=params, config=config, settings=settings, total=total,
-                 run=run, checkpoint=found, history=history)
-
-
 # ------------------------------------------------------------------------ training
 
 
-def _start_ray(args: RLlibArgs) -> bool:
+def _start_ray(args: TrainArgs) -> bool:
     """Connect to ``--address``, or start Ray on this machine; True if this process started
     it (and so shuts it down)."""
     import logging
@@ -793,90 +581,7 @@ class _Writer:
         self.writer.close()
 
 
-def _prepare_folder(plan: _Plan, command: str | None) -> Path:
-    line = command or " ".join(shlex.quote(a) for a in sys.argv)
-    from husky_gym.training.trainer import _plain
-
-    if plan.run is None:
-        run = new_run_folder(Path(plan.args.run_dir), plan.args.env)
-        (run / "checkpoints").mkdir(exist_ok=True)
-        runs.write_text(run / "config.yml",
-                             yaml.safe_dump(_plain(plan.config), sort_keys=False))
-        recorded = dataclasses.asdict(plan.args)
-        recorded["timesteps"] = plan.total
-        runs.write_text(run / "args.yml", yaml.safe_dump(_plain(recorded), sort_keys=False))
-        runs.append_line(run / "command.txt", line)
-        return run
-    run = plan.run
-    (run / "checkpoints").mkdir(exist_ok=True)
-    _remove_temporaries(run)
-    if plan.total != plan.params.n_timesteps:
-        path = run / "config.yml"
-        text = re.sub(r"(?m)^n_timesteps: .*$", f"n_timesteps: {plan.total}",
-                      path.read_text(), count=1)
-        runs.write_text(path, text)
-    runs.append_line(run / "command.txt", line)
-    return run
-
-
-def train(args: RLlibArgs, command: str | None = None,
-          on_iteration: Callable[[Any, dict[str, Any]], None] | None = None) -> Path:
-    """Train (or resume) with RLlib and return the run folder.
-
-    ``on_iteration(algo, result)``, if given, is called after every training iteration with the
-    RLlib ``Algorithm`` and the iteration's result dict (the tests kill an EnvRunner there).
-    Raises ValueError for bad input (nothing written), and :class:`TrainingInterrupted` after
-    Ctrl-C (the state saved at the end of the iteration it came in).
-    """
-    _check(args)
-    if args.algo != "ppo":
-        raise ValueError(f"the RLlib backend trains PPO, got --algo {args.algo}")
-    try:
-        import ray  # noqa: F401
-        from ray.rllib.algorithms.ppo import PPOConfig  # noqa: F401
-    except ImportError as err:
-        raise ValueError('the RLlib backend needs Ray RLlib: pip install "husky-gym[ray]" '
-                         f"({err})") from err
-    plan = _plan_resume(args) if args.resume else _plan_new(args)
-    args = plan.args
-    import torch
-
-    torch.set_num_threads(args.threads)
-    started = _start_ray(args)
-    algo = None
-    try:
-        _register(args.env)
-        from husky_gym.training.trainer import session_seed
-
-        start = plan.checkpoint[0] if plan.checkpoint else 0
-        seed = session_seed(args.seed, start)
-        config = ppo_config(plan.settings, args.env, plan.params.env_kwargs, args, seed)
-        algo = config.build_algo()
-        if plan.checkpoint is not None:
-            algo.restore_from_path(str(plan.checkpoint[1].resolve()))
-        else:
-            _init_module(algo, plan.settings["log_std_init"], plan.settings["ortho_init"])
-        if plan.run is not None and start >= plan.total:
-            print(f"{plan.run} has trained {start} steps, its total is {plan.total}: nothing "
-                  "to train (give --timesteps above the total to extend it)")
-            return plan.run
-        from husky_gym.training.trainer import _StopOnSigint
-
-        with _StopOnSigint() as stop:
-            stop.saving = True
-            run = _prepare_folder(plan, command)
-            stop.saving = False
-            return _learn(plan, run, algo, start, stop, on_iteration)
-    finally:
-        if algo is not None:
-            algo.stop()
-        if started:
-            import ray
-
-            ray.shutdown()
-
-
-def _learn(plan: _Plan, run: Path, algo: Any, start: int, stop: Any,
+def _learn(plan: Plan, run: Path, algo: Any, start: int, stop: StopOnSigint,
            on_iteration: Callable[[Any, dict[str, Any]], None] | None) -> Path:
     args = plan.args
     robots = max(args.num_env_runners, 1) * args.envs_per_runner
@@ -890,7 +595,7 @@ def _learn(plan: _Plan, run: Path, algo: Any, start: int, stop: Any,
             print(f"resuming {run} at step {start} from {plan.checkpoint[1]}", flush=True)
     sessions = len(list((run / "tb").glob("rllib_ppo_*"))) if (run / "tb").is_dir() else 0
     writer = _Writer(run / "tb" / f"rllib_ppo_{sessions + 1}")
-    eval_seeds = [args.seed + _EVAL_SEED_OFFSET + i for i in range(args.eval_episodes)]
+    eval_seeds = [args.seed + EVAL_SEED_OFFSET + i for i in range(args.eval_episodes)]
     history = plan.history
     steps = start
     next_eval = (steps // args.eval_freq + 1) * args.eval_freq
@@ -929,7 +634,7 @@ def _learn(plan: _Plan, run: Path, algo: Any, start: int, stop: Any,
                       f"{result['fault_tolerance'].get('num_healthy_workers')}", flush=True)
             if stop.requested and not done:
                 print(f"\ninterrupted at step {steps}; saved its checkpoint. Continue with: "
-                      f"train.py --resume {shlex.quote(str(run))}", flush=True)
+                      f"{resume_command(run)}", flush=True)
                 raise TrainingInterrupted(run, steps, checkpoints(run)[-1][1])
     finally:
         if bar is not None:
@@ -946,15 +651,15 @@ def _progress(total: int, start: int, enabled: bool) -> Any:
     return tqdm(total=total, initial=start, unit="steps", dynamic_ncols=True)
 
 
-def _evaluate(plan: _Plan, run: Path, algo: Any, steps: int, seeds: list[int],
+def _evaluate(plan: Plan, run: Path, algo: Any, steps: int, seeds: list[int],
               history: runs.EvalHistory, writer: _Writer) -> float:
     args = plan.args
     module = actor_module(algo, args.env, plan.params.env_kwargs, str(run))
     best = history.best_mean_reward
     returns, lengths, successes = [], [], []
-    for i in range(0, len(seeds), _MAX_EVAL_ROBOTS):
+    for i in range(0, len(seeds), MAX_EVAL_ROBOTS):
         r, n, s = evaluate_actor(module, args.env, without_curriculum(plan.params.env_kwargs),
-                                 seeds[i:i + _MAX_EVAL_ROBOTS], args.sim_threads)
+                                 seeds[i:i + MAX_EVAL_ROBOTS], args.sim_threads)
         returns += r
         lengths += n
         successes += s
@@ -976,7 +681,7 @@ def _evaluate(plan: _Plan, run: Path, algo: Any, steps: int, seeds: list[int],
     return mean
 
 
-def _checkpoint(plan: _Plan, run: Path, algo: Any, steps: int, final: bool) -> Path:
+def _checkpoint(plan: Plan, run: Path, algo: Any, steps: int, final: bool) -> Path:
     """An RLlib checkpoint and its actor; at the end also ``actor.pt``."""
     module = actor_module(algo, plan.args.env, plan.params.env_kwargs, str(run))
     save_actor(module, run / "checkpoints" / f"actor_{steps}_steps.pt")
@@ -988,46 +693,118 @@ def _checkpoint(plan: _Plan, run: Path, algo: Any, steps: int, final: bool) -> P
     return path
 
 
-# ------------------------------------------------------------------------ command line
+# ------------------------------------------------------------------------ the backend
 
 
-def args_from_namespace(ns: argparse.Namespace) -> RLlibArgs:
-    """``RLlibArgs`` from train.py's parsed command line; ValueError for flags of the SB3
-    backend that mean nothing here."""
-    from husky_gym.training.trainer import parse_env_kwargs
+class RLlibBackend(Backend):
+    """``--backend rllib``: RLlib's PPO, sampling in EnvRunner processes."""
 
-    if ns.vec_env != "native":
-        raise ValueError("--vec-env: the RLlib backend's EnvRunners build the native vector "
-                         "env; leave --vec-env out")
-    if ns.n_envs is not None:
-        raise ValueError("--n-envs: with --backend rllib the robots are --num-env-runners x "
-                         "--envs-per-runner")
-    return RLlibArgs(env=ns.env, timesteps=ns.timesteps, seed=ns.seed,
-                     env_kwargs=parse_env_kwargs(ns.env_kwargs), hyperparams=ns.hyperparams,
-                     run_dir=ns.run_dir, resume=ns.resume, num_env_runners=ns.num_env_runners,
-                     envs_per_runner=ns.envs_per_runner, num_learners=ns.num_learners,
-                     address=ns.address, eval_freq=ns.eval_freq, eval_episodes=ns.eval_episodes,
-                     checkpoint_freq=ns.checkpoint_freq, threads=ns.threads,
-                     sim_threads=ns.sim_threads, device=ns.device,
-                     progress_bar=not ns.no_progress_bar, verbose=ns.verbose,
-                     algo=ns.algo or "ppo")
+    name = "rllib"
+    algos = ("ppo",)
+    hp_backend = "sb3"  # hyperparams/ppo.yml, mapped by rllib_settings
+    has_n_envs = False  # the robots are --num-env-runners x --envs-per-runner
+
+    def run_kind(self, algo: str) -> str:
+        return ALGO_DIR
+
+    def check_flags(self, args: TrainArgs) -> None:
+        if args.vec_env != "native":
+            raise ValueError("--vec-env: the RLlib backend's EnvRunners build the native "
+                             "vector env; leave --vec-env out")
+        if args.n_envs is not None:
+            raise ValueError("--n-envs: with --backend rllib the robots are --num-env-runners "
+                             "x --envs-per-runner")
+
+    def layout(self, args: TrainArgs, n_envs: int) -> TrainArgs:
+        """Runners and robots per runner filled in: by default the file's n_envs spread over
+        the runners (at least one robot each)."""
+        runners = (LAYOUT_DEFAULTS["num_env_runners"] if args.num_env_runners is None
+                   else args.num_env_runners)
+        per_runner = args.envs_per_runner or max(1, math.ceil(n_envs / max(runners, 1)))
+        learners = (LAYOUT_DEFAULTS["num_learners"] if args.num_learners is None
+                    else args.num_learners)
+        return dataclasses.replace(args, num_env_runners=runners, envs_per_runner=per_runner,
+                                   num_learners=learners)
+
+    def resumed_layout(self, args: TrainArgs, recorded: dict[str, Any],
+                       n_envs: int) -> TrainArgs:
+        layout = {k: (getattr(args, k) if getattr(args, k) is not None else recorded.get(k))
+                  for k in ("num_env_runners", "envs_per_runner", "num_learners")}
+        return self.layout(dataclasses.replace(args, **layout), n_envs)
+
+    def robots(self, args: TrainArgs) -> int | None:
+        if args.envs_per_runner is None or args.num_env_runners is None:
+            return None
+        return max(args.num_env_runners, 1) * args.envs_per_runner
+
+    def settings(self, params: hp.Hyperparams, robots: int, where: str) -> dict[str, Any]:
+        return {"rllib": rllib_settings(params, robots, where)}
+
+    def check_resumed_config(self, config: dict[str, Any], where: str) -> None:
+        if not isinstance(config.get("rllib"), dict):
+            raise ValueError(f"--resume: {where} has no rllib settings")
+
+    def resume_point(self, run: Path, explicit: Path | None,
+                     params: hp.Hyperparams) -> ResumePoint:
+        found = checkpoints(run)
+        newest = found[-1] if found else None
+        if explicit is not None:  # a checkpoint folder given: it must be the newest
+            m = CHECKPOINT_RE.match(explicit.name)
+            if not m or newest is None or newest[1].resolve() != explicit.resolve():
+                raise ValueError(f"--resume {explicit}: resume the run folder ({run}) from its "
+                                 "newest checkpoint")
+        if newest is None:
+            return ResumePoint()
+        return ResumePoint(steps=newest[0], path=newest[1])
+
+    @contextlib.contextmanager
+    def session(self, plan: Plan, on_iteration: Callable[[Any, dict[str, Any]], None]
+                | None = None) -> Iterator[RLlibSession]:
+        """RLlib's PPO for the plan, on a Ray this process starts or joins (``--address``).
+
+        ``on_iteration(algo, result)``, if given, is called after every training iteration with
+        the RLlib ``Algorithm`` and the iteration's result dict (the tests kill an EnvRunner
+        there)."""
+        try:
+            import ray  # noqa: F401
+            from ray.rllib.algorithms.ppo import PPOConfig  # noqa: F401
+        except ImportError as err:
+            raise ValueError('the RLlib backend needs Ray RLlib: pip install "husky-gym[ray]" '
+                             f"({err})") from err
+        args, settings = plan.args, plan.config["rllib"]
+        started = _start_ray(args)
+        algo = None
+        try:
+            _register(args.env)
+            seed = session_seed(args.seed, plan.start)
+            config = ppo_config(settings, args.env, plan.params.env_kwargs, args, seed)
+            algo = config.build_algo()
+            if plan.resume.path is not None:
+                algo.restore_from_path(str(plan.resume.path.resolve()))
+            else:
+                _init_module(algo, settings["log_std_init"], settings["ortho_init"])
+            yield RLlibSession(algo, plan.start, on_iteration)
+        finally:
+            if algo is not None:
+                algo.stop()
+            if started:
+                import ray
+
+                ray.shutdown()
 
 
-def main(ns: argparse.Namespace) -> None:
-    """``train.py --backend rllib`` (or ``--resume`` of an RLlib run)."""
-    try:
-        args = args_from_namespace(ns)
-        run = train(args)
-    except ValueError as err:
-        sys.exit(f"train.py: error: {err}")
-    except TrainingInterrupted:
-        raise SystemExit(130) from None
-    except KeyboardInterrupt:
-        print("\ninterrupted; the run keeps its newest checkpoint", file=sys.stderr)
-        raise SystemExit(130) from None
-    print(f"run folder: {run}")
+class RLlibSession:
+    def __init__(self, algo: Any, steps: int,
+                 on_iteration: Callable[[Any, dict[str, Any]], None] | None) -> None:
+        self.algo, self.num_timesteps, self.on_iteration = algo, steps, on_iteration
+
+    def learn(self, plan: Plan, run: Path, stop: StopOnSigint) -> Path:
+        return _learn(plan, run, self.algo, self.num_timesteps, stop, self.on_iteration)
+
+    def finish(self, plan: Plan) -> None:
+        """Every checkpoint writes its actor; nothing is left behind to bring up."""
 
 
-__all__ = ["ALGO_DIR", "NextStepAutoreset", "RLlibArgs", "TrainingInterrupted", "actor_module",
-           "checkpoints", "evaluate_actor", "is_rllib_run", "main", "make_env",
-           "obs_filter_stats", "ppo_config", "rllib_settings", "save_actor", "train"]
+__all__ = ["ALGO_DIR", "NextStepAutoreset", "RLlibBackend", "actor_module", "checkpoints",
+           "evaluate_actor", "make_env", "obs_filter_stats", "ppo_config", "rllib_settings",
+           "save_actor"]
