@@ -9,7 +9,7 @@ rollouts of 128 steps per robot, so an update every 128 x robots env steps for b
 
 - SB3: ``train.py``'s native path (one ``HuskyVectorEnv`` in this process, ``VecNormalize``),
   with as many robots as each RLlib row has in all;
-- RLlib: ``train.py --backend rllib``'s config (``rllib_backend.ppo_config``), each EnvRunner
+- RLlib: ``train.py --backend rllib``'s config (``rllib.ppo_config``), each EnvRunner
   a Ray actor with its own native vector env of ``--envs-per-runner`` robots, the Learner in
   this process, on a Ray started here.
 
@@ -137,17 +137,18 @@ def rllib_rates(env_id: str, runners: int, per_runner: int, iterations: int,
     """(sampling, training) env steps/s of RLlib PPO with ``runners`` EnvRunners."""
     from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 
-    from husky_gym.training import rllib_backend as rb
+    from husky_gym.training import rllib as rb
+    from husky_gym.training.driver import TrainArgs
 
     params = _params(env_id)
-    args = rb.RLlibArgs(env=env_id, num_env_runners=runners, envs_per_runner=per_runner,
-                        num_learners=0)
+    args = TrainArgs(backend="rllib", env=env_id, num_env_runners=runners,
+                     envs_per_runner=per_runner, num_learners=0)
     robots = runners * per_runner
     settings = rb.rllib_settings(params, robots, "benchmark")
-    rb._register(env_id)
+    rb.register_env_creator(env_id)
     algo = rb.ppo_config(settings, env_id, params.env_kwargs, args, seed).build_algo()
     try:
-        rb._init_module(algo, settings["log_std_init"], settings["ortho_init"])
+        rb.init_module(algo, settings["log_std_init"], settings["ortho_init"])
         algo.train()  # warm-up
         before = int(algo.train()["num_env_steps_sampled_lifetime"])
         start = time.perf_counter()

@@ -169,9 +169,13 @@ class AgentPolicy:
         model = None
         errors = []
         classes = _model_classes(model_path)
+        # A residual SBX model saves its entropy target with the residual cost's weight (a
+        # pair, husky_gym.training.residual_sbx); the plain class loading it to act needs no
+        # entropy target, so a number stands in.
+        custom = {"target_entropy": 0.0} if runs.sbx_algo(model_path) else None
         for algo in classes:
             try:
-                model = algo.load(str(model_path), device=device)
+                model = algo.load(str(model_path), device=device, custom_objects=custom)
                 break
             except (zipfile.BadZipFile, EOFError) as err:
                 raise ValueError(f"model {model_path} is corrupt or truncated: {err}") from err

@@ -494,13 +494,13 @@ def _start_ray(args: TrainArgs) -> bool:
     return True
 
 
-def _register(env_id: str) -> None:
+def register_env_creator(env_id: str) -> None:
     from ray.tune.registry import register_env
 
     register_env(ENV_PREFIX + env_id, make_env)
 
 
-def _init_module(algo: Any, log_std: float, ortho: bool) -> None:
+def init_module(algo: Any, log_std: float, ortho: bool) -> None:
     """A new run's RLModule initialised as stable-baselines3 initialises its PPO policy, on
     every learner, then synced to the EnvRunners: the free log std at ``log_std_init`` and,
     with ``ortho_init`` (SB3's default), orthogonal weights and zero biases, gain sqrt(2) in
@@ -775,14 +775,14 @@ class RLlibBackend(Backend):
         started = _start_ray(args)
         algo = None
         try:
-            _register(args.env)
+            register_env_creator(args.env)
             seed = session_seed(args.seed, plan.start)
             config = ppo_config(settings, args.env, plan.params.env_kwargs, args, seed)
             algo = config.build_algo()
             if plan.resume.path is not None:
                 algo.restore_from_path(str(plan.resume.path.resolve()))
             else:
-                _init_module(algo, settings["log_std_init"], settings["ortho_init"])
+                init_module(algo, settings["log_std_init"], settings["ortho_init"])
             yield RLlibSession(algo, plan.start, on_iteration)
         finally:
             if algo is not None:

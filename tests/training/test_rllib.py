@@ -22,7 +22,8 @@ import yaml
 
 import husky_gym  # noqa: F401  (registers the ids)
 from husky_gym.training import hyperparams as hp
-from husky_gym.training import rllib_backend as rb
+from husky_gym.training import rllib as rb
+from husky_gym.training.driver import TrainArgs, main, train
 
 ENV = "HuskyNarrowPath-v0"
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None,
@@ -106,20 +107,12 @@ def test_unmapped_hyperparameters_are_refused() -> None:
 
 
 def test_rllib_flags_need_the_rllib_backend(capsys: pytest.CaptureFixture) -> None:
-    from husky_gym.training.driver import main
-
     with pytest.raises(SystemExit) as exit_info:
         main(["--num-env-runners", "2", "--env", ENV])
     assert "--backend rllib only" in str(exit_info.value)
     with pytest.raises(SystemExit) as exit_info:
-        rb.main(rb_namespace(["--backend", "rllib", "--n-envs", "4"]))
+        main(["--backend", "rllib", "--n-envs", "4"])
     assert "--envs-per-runner" in str(exit_info.value)
-
-
-def rb_namespace(argv: list[str]):
-    from husky_gym.training.driver import build_parser
-
-    return build_parser().parse_args(argv)
 
 
 # ------------------------------------------------------------------ with Ray
@@ -150,14 +143,15 @@ def test_the_exported_actor_is_rllibs_deterministic_action(local_ray, tmp_path: 
     from ray.rllib.utils.filter import MeanStdFilter, RunningStat
     from ray.rllib.utils.spaces.space_utils import unsquash_action
 
-    args = rb._layout(rb.RLlibArgs(env=ENV, hyperparams=str(tiny_hyperparams), seed=0,
-                                   num_env_runners=1, envs_per_runner=2), 2)
+    args = rb.RLlibBackend().layout(TrainArgs(env=ENV, backend="rllib",
+                                              hyperparams=str(tiny_hyperparams), seed=0,
+                                              num_env_runners=1, envs_per_runner=2), 2)
     params = hp.load("ppo", ENV, tiny_hyperparams)
     settings = rb.rllib_settings(params, robots=2, where="test")
-    rb._register(ENV)
+    rb.register_env_creator(ENV)
     algo = rb.ppo_config(settings, ENV, params.env_kwargs, args, seed=0).build_algo()
     try:
-        rb._init_module(algo, settings["log_std_init"], settings["ortho_init"])
+        rb.init_module(algo, settings["log_std_init"], settings["ortho_init"])
         # the EnvRunners sample their first batch with SB3's initialisation already
         stds = algo.env_runner_group.foreach_env_runner(
             lambda r: float(r.module.pi.log_std.mean()), local_env_runner=False)
@@ -218,11 +212,11 @@ def test_a_run_survives_a_killed_env_runner_and_evaluate_loads_it(
             killed.append(pids[0])
             threading.Timer(0.2, os.kill, (pids[0], signal.SIGKILL)).start()
 
-    args = rb.RLlibArgs(env=ENV, hyperparams=str(tiny_hyperparams), timesteps=total,
-                        run_dir=str(tmp_path / "runs"), num_env_runners=2, envs_per_runner=1,
-                        eval_freq=total, eval_episodes=1, checkpoint_freq=total // 2,
-                        progress_bar=False, verbose=0)
-    run = rb.train(args, on_iteration=on_iteration)
+    args = TrainArgs(backend="rllib", env=ENV, hyperparams=str(tiny_hyperparams),
+                     timesteps=total, run_dir=str(tmp_path / "runs"), num_env_runners=2,
+                     envs_per_runner=1, eval_freq=total, eval_episodes=1,
+                     checkpoint_freq=total // 2, progress_bar=False, verbose=0)
+    run = train(args, on_iteration=on_iteration)
     assert run == tmp_path / "runs" / "rllib-ppo" / f"{ENV}_1"
     assert killed, "no runner was killed"
     assert min(h["num_healthy_workers"] for h in health) == 1, health  # the dead one dropped
@@ -237,8 +231,7 @@ def test_a_run_survives_a_killed_env_runner_and_evaluate_loads_it(
     assert yaml.safe_load((run / "args.yml").read_text())["backend"] == "rllib"
 
     # resuming extends the run from its newest checkpoint
-    rb.train(rb.RLlibArgs(resume=str(run), timesteps=total + 256, progress_bar=False,
-                          verbose=0))
+    train(TrainArgs(resume=str(run), timesteps=total + 256, progress_bar=False, verbose=0))
     assert rb.checkpoints(run)[-1][0] >= total + 256
 
     out = tmp_path / "eval"
