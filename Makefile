@@ -34,8 +34,8 @@ NOMINAL := "friction_range=(1.0,1.0)" "trunk_mass_range=(1.0,1.0)" "thrust_gain_
 demo: $(STAMP)
 	mkdir -p results
 	@date +%s > results/.demo_start
-	$(PY) -m husky_gym.training.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
-	$(PY) -m husky_gym.training.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
+	$(PY) -m husky_gym.evaluation.walk --scene flat --thrust pid --seconds 10 --plots results/walk_flat | tee results/walk_flat.json
+	$(PY) -m husky_gym.evaluation.walk --scene beam --thrust pid --seconds 10 --plots results/walk_beam | tee results/walk_beam.json
 	rm -rf results/demo_runs
 	$(PY) train.py --algo ppo --env HuskyNarrowPathPush-v2 --timesteps $(DEMO_STEPS) --env-kwargs foot_placement=capture --eval-freq 50000 --eval-episodes 16 --run-dir results/demo_runs --no-progress-bar --verbose 0
 	$(PY) evaluate.py --policies open-loop pid mpc mpc+step ppo-narrowpath-push-v5 results/demo_runs/ppo/HuskyNarrowPathPush-v2_1 --envs HuskyNarrowPath-v1 HuskyNarrowPathPush-v2 --env-kwargs $(NOMINAL) --episodes $(DEMO_EPISODES) --workers 2 --video --no-progress-bar --out results/eval

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from husky_gym.training.walk import walk
+from husky_gym.evaluation.walk import walk
 
 
 def test_flat_trot_with_roll_pid_walks_as_in_the_thesis() -> None:
@@ -36,7 +36,7 @@ def test_without_thrust_the_robot_falls(scene: str) -> None:
 
 def test_command_prints_one_json_line_and_writes_plots(tmp_path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "husky_gym.training.walk", "--scene", "beam", "--thrust", "pid",
+        [sys.executable, "-m", "husky_gym.evaluation.walk", "--scene", "beam", "--thrust", "pid",
          "--seconds", "1", "--plots", str(tmp_path)],
         capture_output=True, text=True, check=True)
     lines = result.stdout.strip().splitlines()
@@ -56,6 +56,6 @@ def test_command_prints_one_json_line_and_writes_plots(tmp_path) -> None:
     (["--gait", "gallop"], "gait"),
 ])
 def test_command_rejects_bad_input(args: list[str], message: str) -> None:
-    result = subprocess.run([sys.executable, "-m", "husky_gym.training.walk", *args],
+    result = subprocess.run([sys.executable, "-m", "husky_gym.evaluation.walk", *args],
                             capture_output=True, text=True)
     assert result.returncode == 2 and message in result.stderr

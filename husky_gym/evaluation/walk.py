@@ -1,6 +1,6 @@
 """Walk the open-loop Bezier gait in the env, with or without the roll PID on the EDFs.
 
-    python -m husky_gym.training.walk --scene {flat,beam} --thrust {none,pid} --seconds 10 \
+    python -m husky_gym.evaluation.walk --scene {flat,beam} --thrust {none,pid} --seconds 10 \
         [--gait trot|pace|walk|narrow_trot] [--beam-width M] [--plots DIR]
 
 The walk is an episode of ``HuskyWalk-v1`` (flat) or ``HuskyNarrowPath-v1`` (beam): the
@@ -203,7 +203,7 @@ def write_plots(log: WalkLog, out_dir: Path, title: str) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m husky_gym.training.walk",
+    parser = argparse.ArgumentParser(prog="python -m husky_gym.evaluation.walk",
                                      description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", default="flat", choices=SCENES)
