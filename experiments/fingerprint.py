@@ -5,8 +5,10 @@ terminated, truncated and every info array (a vector env's ``final_obs`` / ``fin
 NaN where a robot did not finish). ``--save PATH`` writes them to an .npz; ``--compare PATH``
 prints, per key, the largest absolute and relative difference against a saved fingerprint and
 the first step at which any entry differs by more than the tolerance, then per rollout the first
-step that differs at all and the largest relative difference in step windows (how a rounding
-difference grows through the contacts).
+step that differs at all and the largest relative difference up to each of a few steps (how a
+rounding difference grows through the contacts). A difference is relative to the largest
+magnitude of its key in the reference rollout, and beyond the tolerance where it exceeds both
+``--atol`` and ``--rtol`` times that magnitude.
 
     PYTHONPATH=$PWD python experiments/fingerprint.py --save /tmp/fp.npz
     PYTHONPATH=$PWD python experiments/fingerprint.py --compare /tmp/fp.npz
@@ -120,14 +122,19 @@ def fingerprint(steps: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    scale = np.maximum(np.abs(a), np.abs(b))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(scale > 0, np.abs(a - b) / scale, 0.0)
-    return np.where(np.isnan(a) & np.isnan(b), 0.0, np.where(np.isnan(rel), np.inf, rel))
+    """|a - b| relative to the largest |a| of the key (1 where that is 0): entries that pass
+    through zero (a velocity, a torque) are measured against the key's size, not their own."""
+    finite = np.abs(a[np.isfinite(a)])
+    scale = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    diff = np.abs(a - b)
+    diff = np.where(np.isnan(a) & np.isnan(b), 0.0, np.where(np.isnan(diff), np.inf, diff))
+    return diff / scale
 
 
 def compare(new: dict[str, np.ndarray], ref: dict[str, np.ndarray], rtol: float,
-            atol: float) -> bool:
+            atol: float, within: int | None = None) -> bool:
+    """Print the differences; True where every key agrees within the tolerance over the first
+    ``within`` steps (None: all)."""
     ok = True
     missing = sorted(set(ref) ^ set(new))
     for key in missing:
@@ -145,8 +152,8 @@ def compare(new: dict[str, np.ndarray], ref: dict[str, np.ndarray], rtol: float,
         absd = np.where(both_nan, 0.0, np.abs(a - b))
         absd = np.where(np.isnan(absd), np.inf, absd)
         rel = _rel(a, b)
-        beyond = absd > atol + rtol * np.maximum(np.abs(np.nan_to_num(a)), np.abs(np.nan_to_num(b)))
-        per_step = beyond.reshape(len(a), -1).any(axis=1)
+        beyond = (absd > atol) & (rel > rtol)
+        per_step = beyond.reshape(len(a), -1).any(axis=1)[:None if within is None else within + 1]
         first = int(np.argmax(per_step)) if per_step.any() else None
         ok &= first is None
         if absd.max(initial=0.0) > 0 or first is not None:
@@ -162,8 +169,9 @@ def compare(new: dict[str, np.ndarray], ref: dict[str, np.ndarray], rtol: float,
         first = int(np.argmax(rel > 0)) if (rel > 0).any() else "-"
         cols = " ".join(f"{rel[: w + 1].max():9.2g}" for w in WINDOWS if w < len(rel))
         print(f"{run:45s} {first!s:>6s} {cols}")
-    print("equal within tolerance" if ok else "DIFFERS beyond tolerance "
-          f"(rtol {rtol:g}, atol {atol:g})")
+    span = "every step" if within is None else f"the first {within} steps"
+    print(f"{'equal within' if ok else 'DIFFERS beyond'} the tolerance (rtol {rtol:g}, atol "
+          f"{atol:g}) over {span}")
     return ok
 
 
@@ -175,6 +183,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--rtol", type=float, default=1e-12)
     parser.add_argument("--atol", type=float, default=1e-12)
+    parser.add_argument("--within", type=int, default=None,
+                        help="hold the tolerance over the first WITHIN steps only")
     args = parser.parse_args()
     new = fingerprint(args.steps, args.seed)
     if args.save:
@@ -182,7 +192,7 @@ def main() -> None:
         print(f"saved {len(new)} arrays to {args.save}")
     if args.compare:
         with np.load(args.compare) as ref:
-            raise SystemExit(0 if compare(new, dict(ref), args.rtol, args.atol) else 1)
+            raise SystemExit(0 if compare(new, dict(ref), args.rtol, args.atol, args.within) else 1)
 
 
 if __name__ == "__main__":

@@ -14,8 +14,10 @@ writable place at all each process compiles its own. Division follows numpy (inf
 exception).
 The helpers below give numpy's ``minimum`` / ``maximum`` for one pair of values as its x86
 loops compute them: NaN from either argument propagates, and of two equal values (0.0 and
--0.0) the second is kept; and ``fma``, the fused multiply-add (one rounding), for products
-written in a fixed order of operations.
+-0.0) the second is kept.
+
+Each kernel's readable numpy form lives in its package's ``reference`` module; one harness
+(tests/test_kernels.py) holds the two together to a stated tolerance.
 """
 
 from __future__ import annotations
@@ -23,9 +25,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numba
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
 
 def kernel(function: Callable) -> Callable:
@@ -54,22 +53,4 @@ def clip(x: float, low: float, high: float) -> float:
     return minimum(maximum(x, low), high)
 
 
-@intrinsic
-def _llvm_fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cover
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        double = ir.DoubleType()
-        function = builder.module.declare_intrinsic(
-            "llvm.fma", [double], ir.FunctionType(double, [double, double, double]))
-        return builder.call(function, args)
-
-    return types.float64(types.float64, types.float64, types.float64), codegen
-
-
-@kernel
-def fma(a: float, b: float, c: float) -> float:  # pragma: no cover - compiled
-    """a * b + c with one rounding (IEEE 754 fusedMultiplyAdd): the FMA instruction where the
-    CPU has one, else libm's ``fma``, which rounds the same."""
-    return _llvm_fma(a, b, c)
-
-
-__all__ = ["clip", "fma", "kernel", "maximum", "minimum"]
+__all__ = ["clip", "kernel", "maximum", "minimum"]

@@ -1,10 +1,8 @@
-"""The kernels' decorator: numpy's division and min / max rules, no cache needed; the fused
-multiply-add."""
+"""The kernels' decorator: numpy's division and min / max rules, no cache needed."""
 
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 
 import numba.core.caching
 import numpy as np
@@ -39,17 +37,3 @@ def test_a_kernel_compiles_where_no_cache_can_be_written(monkeypatch) -> None:
         return 2.0 * x
 
     assert twice(1.5) == 3.0
-
-
-def _exact_fma(a: float, b: float, c: float) -> float:
-    return float(Fraction(a) * Fraction(b) + Fraction(c))
-
-
-def test_fma_rounds_once() -> None:
-    rng = np.random.default_rng(3)
-    values = rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-8, 8, (2000, 3))
-    for a, b, c in values.tolist():
-        assert compiled.fma(a, b, c) == _exact_fma(a, b, c)
-    # 0.1 * 10 - 1 is 0 rounded twice, the rounding error of 0.1 times 10 rounded once.
-    assert compiled.fma(0.1, 10.0, -1.0) == 5.551115123125783e-17
-    assert math.isnan(compiled.fma(math.inf, 0.0, 1.0))

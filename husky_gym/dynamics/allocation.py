@@ -39,10 +39,11 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from husky_gym.compiled import fma, kernel, maximum, minimum
+from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.robot.params import ThrusterParams
 
 N_THRUSTERS = 4
@@ -69,6 +70,31 @@ _RANK_TOL = 1e-12
 _HUGE = 1e12
 
 _PriorityKey = tuple[float, ...]
+
+
+class AllocationTables(NamedTuple):
+    """Per-pattern affine maps of one priority (``ThrusterAllocation.tables``); ``n`` patterns
+    (81), ``m`` controlled wrench components.
+
+    Attributes:
+        p: (m,) the priority normalised to a largest entry of 1.
+        weighted_b: (m, 4) p B.
+        equal_dir: (m,) p B (1, 1, 1, 1): the weighted wrench of one unit of equal sharing.
+        equal_norm2: its squared length (0 only for EDFs that cannot act on the wrench).
+        box_scale: fmax times the sum of |p B|, N: the size of the box in wrench units.
+        gain: (n * 4, m) K per pattern and EDF: the free forces' correction per weighted request.
+        base0: (n, 4) each pattern's forces of a zero request with no equal share.
+        base1: (n, 4) their change per unit of equal share.
+    """
+
+    p: np.ndarray
+    weighted_b: np.ndarray
+    equal_dir: np.ndarray
+    equal_norm2: float
+    box_scale: float
+    gain: np.ndarray
+    base0: np.ndarray
+    base1: np.ndarray
 
 
 def _array(parameter: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -109,22 +135,9 @@ def _into_box(f: float, fmax: float) -> float:  # pragma: no cover - compiled
     return 0.0 if f < 0.0 else (fmax if f > fmax else f)
 
 
-# The products of the allocation, each in one fixed order of operations, so a row's rounding is
-# the same on every machine whatever BLAS numpy has: the orders OpenBLAS's x86-64 (Haswell)
-# kernels use for these sizes, so on those the results are numpy's matmul's to the bit
-# (tests/test_equivalent_forms.py). Like BLAS they accumulate onto +0.0, so a sum of zeros is
-# +0.0, never -0.0. ``m`` is 3 or 4 (Fz, Mx, My[, Mz]).
-@kernel
-def _gemv_entry(a, i, x):  # pragma: no cover - compiled
-    """Row i of the matrix a (rows, m) times x (m,), as a matrix-vector product rounds it."""
-    if x.shape[0] == 3:
-        return fma(a[i, 2], x[2], fma(a[i, 0], x[0], fma(a[i, 1], x[1], 0.0)))
-    return 0.0 + ((a[i, 0] * x[0] + a[i, 2] * x[2]) + (a[i, 1] * x[1] + a[i, 3] * x[3]))
-
-
 @kernel
 def _dot(a, x):  # pragma: no cover - compiled
-    """a (m,) . x (m,), as a vector dot product rounds it: added in order."""
+    """a (m,) . x (m,), the products added in index order onto +0.0."""
     total = 0.0
     for k in range(x.shape[0]):
         total += a[k] * x[k]
@@ -132,44 +145,27 @@ def _dot(a, x):  # pragma: no cover - compiled
 
 
 @kernel
-def _gemm_entry(a, i, b, j):  # pragma: no cover - compiled
-    """Entry (i, j) of a (rows, k) times the transpose of b (cols, k), as a matrix-matrix
-    product rounds it: fused multiply-adds in k order."""
-    total = 0.0
-    for k in range(a.shape[1]):
-        total = fma(a[i, k], b[j, k], total)
-    return total
-
-
-@kernel
-def _sum_of_squares(x0, x1, x2, x3, m):  # pragma: no cover - compiled
-    """x0^2 + ... of the first m (3 or 4) values in the order ``np.einsum("rij,rij->ri")``
-    adds them: its two lanes, (0, 2) and (1, 3), then across."""
-    s = x0 * x0 + x2 * x2
-    if m == 3:
-        return s + x1 * x1
-    return s + (x1 * x1 + x3 * x3)
-
-
-@kernel
-def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1,
-                   free, fmax, lo, hi, tie_tol):  # pragma: no cover - compiled
-    """Optimal forces (rows, 4) of the requests w (rows, m), row by row (see ``allocate``).
+def _allocate_rows(w, t, free, fmax, lo, hi, tie_tol):  # pragma: no cover - compiled
+    """Optimal forces (rows, 4) of the requests w (rows, m), row by row (see ``allocate``);
+    ``t`` is the priority's ``AllocationTables``.
 
     Per row: the weighted request pw = p w; the equal share c (clipped to [0, fmax]); the
     all-free forces base0 + c base1 + K pw of pattern 0, which are the answer where they lie
     in the box [lo, hi]. Otherwise every pattern's forces, clipped into the box
     (``_into_box``); among the candidates that lay in the box, the smallest wrench error, and
     among those within rounding of it (``tie_tol`` relative to the request's size) the one
-    closest to equal sharing, the first of equals. ``gain`` is (patterns x 4, m), ``base0``
-    and ``base1`` (patterns, 4), ``free`` (patterns, 4) which forces each pattern leaves free."""
+    closest to equal sharing, the first of equals. ``free`` (patterns, 4) says which forces
+    each pattern leaves free."""
+    p, weighted_b, equal_dir, equal_norm2 = t.p, t.weighted_b, t.equal_dir, t.equal_norm2
+    gain, base0, base1 = t.gain, t.base0, t.base1
     rows, m = w.shape
     patterns, k = base0.shape
     forces = np.empty((rows, k))
     pw = np.empty(m)
     cand = np.empty((patterns, k))
     resid = np.empty(patterns)
-    error = np.zeros(4)
+    error = np.zeros(m)
+    apart = np.empty(k)
     for i in range(rows):
         for r in range(m):
             pw[r] = p[r] * w[i, r]
@@ -178,7 +174,7 @@ def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, ba
                  if equal_norm2 > 0.0 else 0.0)
         outside = False
         for j in range(k):
-            f = base0[0, j] + share * base1[0, j] + _gemv_entry(gain, j, pw)
+            f = base0[0, j] + share * base1[0, j] + _dot(gain[j], pw)
             outside = outside or f < lo or f > hi
             forces[i, j] = _into_box(f, fmax)
         if not outside:  # the common case
@@ -192,24 +188,24 @@ def _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, ba
                 # A force held at a bound has a zero gain row: its product is +-0, which
                 # changes no sum but an exact -0.0, and this one is never -0.0.
                 if free[q, j]:
-                    f += _gemv_entry(gain, q * k + j, pw)
+                    f += _dot(gain[q * k + j], pw)
                 if f < lo or f > hi:
                     inside = False
                     break
                 cand[q, j] = _into_box(f, fmax)
             if inside:
                 for r in range(m):
-                    error[r] = _gemm_entry(cand, q, weighted_b, r) - pw[r]
-                resid[q] = math.sqrt(_sum_of_squares(error[0], error[1], error[2], error[3],
-                                                     m))
+                    error[r] = _dot(cand[q], weighted_b[r]) - pw[r]
+                resid[q] = math.sqrt(_dot(error, error))
             least = min(least, resid[q])
-        scale = math.sqrt(_dot(pw, pw)) + box_scale
+        scale = math.sqrt(_dot(pw, pw)) + t.box_scale
         limit = least + tie_tol * maximum(scale, 1.0)
         pick, closest = 0, np.inf
         for q in range(patterns):
             if resid[q] <= limit:
-                spread = _sum_of_squares(cand[q, 0] - share, cand[q, 1] - share,
-                                         cand[q, 2] - share, cand[q, 3] - share, 4)
+                for j in range(k):
+                    apart[j] = cand[q, j] - share
+                spread = _dot(apart, apart)
                 if spread < closest:
                     pick, closest = q, spread
         for j in range(k):
@@ -266,7 +262,7 @@ class ThrusterAllocation:
         rows = _CONTROLLED_ROWS_YAW if yaw else _CONTROLLED_ROWS
         self._b = _frozen(self._full[list(rows)].copy())
         self._box_tol = _BOX_TOL * max(fmax, 1.0)
-        self._cache: dict[_PriorityKey, tuple] = {}
+        self._cache: dict[_PriorityKey, AllocationTables] = {}
         self._roll_table = self._roll_vertices()
 
     @classmethod
@@ -403,18 +399,28 @@ class ThrusterAllocation:
             tables = self._cache.get(p_key) or self._tables(p_key)
         if len(rows) == 0:
             return np.zeros((0, N_THRUSTERS))
-        forces = self._solve_rows(rows, tables)
+        forces = self.solve_rows(rows, tables)
         return forces[0] if w.ndim == 1 else forces
 
-    def _solve_rows(self, w: np.ndarray, tables: tuple) -> np.ndarray:
-        """Optimal forces (N, 4) for a finite (N, m) float array, N >= 1, with entries at most
-        1e12 in size (``allocate`` scales larger ones down): one compiled pass, row by row
-        (``_allocate_rows``), so the rounding of a row does not depend on N or on the other
-        rows."""
-        p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0, base1 = tables
-        return _allocate_rows(w, p, weighted_b, equal_dir, equal_norm2, box_scale, gain, base0,
-                              base1, _FREE_IN_PATTERN, self._fmax, -self._box_tol,
+    def solve_rows(self, w: np.ndarray, tables: AllocationTables) -> np.ndarray:
+        """Optimal forces (N, 4) of trusted requests: a finite (N, m) float array, N >= 1,
+        entries at most 1e12 in size (``allocate`` checks and scales), and the tables of a
+        validated priority (``tables``). One compiled pass, row by row (``_allocate_rows``),
+        so the rounding of a row does not depend on N or on the other rows."""
+        return _allocate_rows(w, tables, _FREE_IN_PATTERN, self._fmax, -self._box_tol,
                               self._fmax + self._box_tol, _TIE_TOL)
+
+    @property
+    def box_tolerance(self) -> float:
+        """How far outside [0, max_thrust_n] a candidate force may lie and still count as in
+        the box, N (rounding of the solves; the result is clipped into the box)."""
+        return self._box_tol
+
+    def tables(self, priority: Sequence[float] | np.ndarray | None = None) -> AllocationTables:
+        """The per-pattern maps ``allocate`` uses for ``priority`` (None: the default),
+        validated and cached."""
+        p_key = self._priority_key(self._default_priority if priority is None else priority)
+        return self._cache.get(p_key) or self._tables(p_key)
 
     def _priority_key(self, priority: object) -> _PriorityKey:
         p = _array("priority", priority, (self._m,))
@@ -422,7 +428,7 @@ class ThrusterAllocation:
             raise ValueError(f"priority must be >= 0 with at least one > 0, got {p.tolist()!r}")
         return tuple(float(v) for v in p)
 
-    def _tables(self, p_key: _PriorityKey) -> tuple:
+    def _tables(self, p_key: _PriorityKey) -> AllocationTables:
         """Per-pattern affine maps for one validated priority, cached under it.
 
         Controllers reuse one priority, so the cache is looked up with the caller's tuple before
@@ -455,8 +461,8 @@ class ThrusterAllocation:
         equal_dir = weighted_b @ np.ones(N_THRUSTERS)
         box_scale = self._fmax * float(np.abs(weighted_b).sum())
         gain = gain.reshape(n * N_THRUSTERS, self._m)
-        tables = (p, weighted_b, equal_dir, float(equal_dir @ equal_dir), box_scale, gain, base0,
-                  base1)
+        tables = AllocationTables(p, weighted_b, equal_dir, float(equal_dir @ equal_dir),
+                                  box_scale, gain, base0, base1)
         if len(self._cache) >= 16:
             self._cache.clear()
         self._cache[p_key] = tables
