@@ -9,6 +9,7 @@ controllers fairly (it rises faster than thrust, so spreading thrust evenly is c
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,35 +37,43 @@ def servo_power(torque_nm: np.ndarray, velocity_rad_s: np.ndarray,
     """
     torque = np.asarray(torque_nm, dtype=np.float64)
     joints = torque.shape[-1]
-    k_t, resistance, idle_w, supply_v = servo_power_constants(servo, joints)
-    power = _servo_power_rows(torque.reshape(-1, joints),
-                              np.asarray(velocity_rad_s, dtype=np.float64).reshape(-1, joints),
-                              k_t, resistance, idle_w)
+    constants = servo_power_constants(servo, joints)
+    power = servo_power_rows(torque.reshape(-1, joints),
+                             np.asarray(velocity_rad_s, dtype=np.float64).reshape(-1, joints),
+                             constants)
     power = power.reshape(torque.shape[:-1])
-    return power, power / supply_v
+    return power, power / constants.supply_v
 
 
-def servo_power_constants(servo: ServoParams, joints: int) -> tuple[float, float, float, float]:
-    """What ``servo_power`` reads of the servos' parameters for ``joints`` servos: the torque
-    constant (N m / A), the winding resistance (ohm), the idle draw of all of them (W) and the
-    supply voltage (V)."""
-    return (float(servo.torque_constant_nm_per_a), float(servo.winding_resistance_ohm),
-            float(servo.supply_voltage_v * servo.idle_current_a * joints),
-            float(servo.supply_voltage_v))
+class ServoConstants(NamedTuple):
+    """What ``servo_power`` reads of the servos' parameters, as plain floats for the kernel."""
+
+    torque_constant: float  # N m / A
+    resistance: float  # winding resistance, ohm
+    idle_w: float  # idle draw of all the servos together, W
+    supply_v: float  # supply voltage, V
+
+
+def servo_power_constants(servo: ServoParams, joints: int) -> ServoConstants:
+    """The ``ServoConstants`` of ``joints`` servos with parameters ``servo``."""
+    return ServoConstants(float(servo.torque_constant_nm_per_a),
+                          float(servo.winding_resistance_ohm),
+                          float(servo.supply_voltage_v * servo.idle_current_a * joints),
+                          float(servo.supply_voltage_v))
 
 
 @kernel
-def _servo_power_rows(torque, velocity, torque_constant, resistance,
-                      idle_w):  # pragma: no cover - compiled
-    """Each row's power: the idle draw, then each servo's copper loss plus the mechanical power
-    it delivers (none recovered), added in column order."""
+def servo_power_rows(torque, velocity, c):  # pragma: no cover - compiled
+    """Each row's power of trusted (rows, joints) float arrays and ``ServoConstants`` c,
+    unchecked: the idle draw, then each servo's copper loss plus the mechanical power it
+    delivers (none recovered), added in column order."""
     rows, joints = torque.shape
     power = np.empty(rows)
     for i in range(rows):
-        p = idle_w
+        p = c.idle_w
         for j in range(joints):
-            current = abs(torque[i, j]) / torque_constant
-            p += current * current * resistance + maximum(torque[i, j] * velocity[i, j], 0.0)
+            current = abs(torque[i, j]) / c.torque_constant
+            p += current * current * c.resistance + maximum(torque[i, j] * velocity[i, j], 0.0)
         power[i] = p
     return power
 

@@ -264,17 +264,34 @@ def cone_metrics_of_magnitudes(normal_n: np.ndarray, tangential_n: np.ndarray,
     if len(shape) == 1:  # one robot
         normal_n, tangential_n = normal_n[None], tangential_n[None]
         foot_velocity_world = foot_velocity_world[None]
-    metrics = _cone_rows(normal_n, tangential_n, foot_velocity_world, _mu_rows(mu),
-                         float(p.min_normal_n), float(p.utilisation_margin),
-                         float(p.slip_speed_ref_mps), float(p.violation_utilisation),
-                         float(p.violation_slip_mps))
+    metrics = cone_rows(normal_n, tangential_n, foot_velocity_world, _mu_rows(mu),
+                        cone_thresholds(p))
     return ConeMetrics(*(metrics if len(shape) == 2 else (a[0] for a in metrics)))
 
 
+class ConeThresholds(NamedTuple):
+    """``ConeMetricParams`` as plain floats for the kernel (``cone_thresholds``)."""
+
+    min_normal: float
+    margin: float
+    slip_ref: float
+    violation_u: float
+    violation_slip: float
+
+
+def cone_thresholds(params: ConeMetricParams) -> ConeThresholds:
+    """The ``ConeThresholds`` of ``params``."""
+    return ConeThresholds(float(params.min_normal_n), float(params.utilisation_margin),
+                          float(params.slip_speed_ref_mps), float(params.violation_utilisation),
+                          float(params.violation_slip_mps))
+
+
 @kernel
-def _cone_rows(normal, tangential, velocity, mu, min_normal, margin, slip_ref, violation_u,
-               violation_slip):  # pragma: no cover - compiled
-    """The metrics of (rows, feet) arrays, foot by foot (the formulas of ``cone_metrics``)."""
+def cone_rows(normal, tangential, velocity, mu, t):  # pragma: no cover - compiled
+    """The metrics of trusted (rows, feet) arrays, unchecked, foot by foot (the formulas of
+    ``cone_metrics``); ``mu`` as ``_mu_rows`` makes it, ``t`` the ``ConeThresholds``."""
+    min_normal, margin, slip_ref = t.min_normal, t.margin, t.slip_ref
+    violation_u, violation_slip = t.violation_u, t.violation_slip
     rows, feet = normal.shape
     in_contact = np.empty((rows, feet), np.bool_)
     utilisation, slip, cost = np.empty((rows, feet)), np.empty((rows, feet)), np.empty((rows, feet))

@@ -9,14 +9,20 @@ relative to the path. Everything downstream is a pure function of it (``envs/sig
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from husky_gym.compiled import kernel
 from husky_gym.control.protocol import BalanceInput
-from husky_gym.control.roll_pid import _support_leans
-from husky_gym.dynamics.energy import _servo_power_rows, servo_power_constants
-from husky_gym.dynamics.friction import ConeMetricParams, ConeMetrics, _cone_rows
+from husky_gym.dynamics.energy import servo_power_constants, servo_power_rows
+from husky_gym.dynamics.friction import (
+    ConeMetricParams,
+    ConeMetrics,
+    cone_rows,
+    cone_thresholds,
+)
+from husky_gym.dynamics.support import support_lean_rows
 from husky_gym.robot.params import ServoParams
 from husky_gym.sim.batch import SimReading
 
@@ -71,6 +77,41 @@ class Measurement:
         return _merge(self, other, keep)
 
 
+class MeasuredInput(NamedTuple):
+    """The arrays of one step's ``SimReading`` that ``measured_rows`` reads, with the gait's
+    stance and each robot's foot friction (N robots, 4 feet, 12 joints)."""
+
+    foot_normal: np.ndarray  # (N, 4) N
+    foot_tangential: np.ndarray  # (N, 4) magnitudes, N
+    foot_velocities: np.ndarray  # (N, 4, 3) world, m/s
+    mu: np.ndarray  # (N, 1) foot friction coefficient
+    com_position: np.ndarray  # (N, 3) world, m
+    com_velocity: np.ndarray  # (N, 3) world, m/s
+    foot_positions: np.ndarray  # (N, 4, 3) world, m
+    stance: np.ndarray  # (N, 4) bool, scheduled stance
+    joint_torques: np.ndarray  # (N, 12) N m
+    joint_velocities: np.ndarray  # (N, 12) rad/s
+    thrust: np.ndarray  # (N, 4) N
+    trunk_position: np.ndarray  # (N, 3) world, m
+    trunk_rpy: np.ndarray  # (N, 3) rad
+
+
+class Measured(NamedTuple):
+    """What ``measured_rows`` derives, per robot (N, ...)."""
+
+    in_contact: np.ndarray
+    utilisation: np.ndarray
+    slip: np.ndarray
+    cost: np.ndarray
+    violation: np.ndarray
+    roll_error: np.ndarray
+    roll_error_rate: np.ndarray
+    servo_power_w: np.ndarray
+    servo_current_a: np.ndarray
+    path: np.ndarray
+    thrust_fraction: np.ndarray
+
+
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
             cone_params: ConeMetricParams, servo: ServoParams) -> Measurement:
@@ -82,49 +123,48 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
     """
     # The inputs are not checked here: the reading's shapes are fixed, its tangential forces
     # are magnitudes, and the step replaces a diverged robot's row with its last finite one.
-    c, r = cone_params, reading
-    (in_contact, utilisation, slip, cost, violation, roll_error, roll_error_rate, power,
-     current, path, thrust_fraction) = _measured_rows(
-        r.foot_normal, r.foot_tangential, r.foot_velocities, mu[:, None],
-        float(c.min_normal_n), float(c.utilisation_margin), float(c.slip_speed_ref_mps),
-        float(c.violation_utilisation), float(c.violation_slip_mps), r.com_position,
-        r.com_velocity, r.foot_positions, stance, r.joint_torques, r.joint_velocities,
-        *servo_power_constants(servo, r.joint_torques.shape[1]), r.thrust, float(max_thrust_n),
-        r.trunk_position, r.trunk_rpy, on_path)
+    r = reading
+    inputs = MeasuredInput(r.foot_normal, r.foot_tangential, r.foot_velocities, mu[:, None],
+                           r.com_position, r.com_velocity, r.foot_positions, stance,
+                           r.joint_torques, r.joint_velocities, r.thrust, r.trunk_position,
+                           r.trunk_rpy)
+    out = measured_rows(inputs, cone_thresholds(cone_params),
+                        servo_power_constants(servo, r.joint_torques.shape[1]),
+                        float(max_thrust_n), on_path)
     return Measurement(sim=reading,
-                       cone=ConeMetrics(in_contact, utilisation, slip, cost, violation),
-                       roll_error=roll_error, roll_error_rate=roll_error_rate, path=path,
-                       gait_phase=gait_phase, stance=stance, thrust_fraction=thrust_fraction,
-                       servo_power_w=power, servo_current_a=current)
+                       cone=ConeMetrics(out.in_contact, out.utilisation, out.slip, out.cost,
+                                        out.violation),
+                       roll_error=out.roll_error, roll_error_rate=out.roll_error_rate,
+                       path=out.path, gait_phase=gait_phase, stance=stance,
+                       thrust_fraction=out.thrust_fraction, servo_power_w=out.servo_power_w,
+                       servo_current_a=out.servo_current_a)
 
 
 @kernel
-def _measured_rows(normal, tangential, foot_velocity, mu, min_normal, margin, slip_ref,
-                   violation_u, violation_slip, com, com_velocity, feet, stance, torque,
-                   joint_velocity, torque_constant, resistance, idle_w, supply_v, thrust,
-                   max_thrust, trunk_position, trunk_rpy, on_path):  # pragma: no cover
-    """What ``measure`` derives, in one compiled call: the cone metrics
-    (``cone_metrics_of_magnitudes``), the support lean and its rate
-    (``support_lean_of_motion``), the servos' power and current (``servo_power``), the path
-    pose and the thrust fractions."""
-    n = normal.shape[0]
-    in_contact, utilisation, slip, cost, violation = _cone_rows(
-        normal, tangential, foot_velocity, mu, min_normal, margin, slip_ref, violation_u,
-        violation_slip)
-    lean, lean_rate = _support_leans(com, com_velocity, feet, foot_velocity, stance)
-    power = _servo_power_rows(torque, joint_velocity, torque_constant, resistance, idle_w)
+def measured_rows(x, cone, servo, max_thrust, on_path):  # pragma: no cover - compiled
+    """What ``measure`` derives from a trusted ``MeasuredInput`` x, unchecked, in one compiled
+    call: the cone metrics (``cone_rows`` with the ``ConeThresholds``), the support lean and its
+    rate (``support_lean_rows``), the servos' power and current (``servo_power_rows`` with the
+    ``ServoConstants``), the path pose and the thrust fractions; a ``Measured``."""
+    n = x.foot_normal.shape[0]
+    in_contact, utilisation, slip, cost, violation = cone_rows(
+        x.foot_normal, x.foot_tangential, x.foot_velocities, x.mu, cone)
+    lean, lean_rate = support_lean_rows(x.com_position, x.com_velocity, x.foot_positions,
+                                        x.foot_velocities, x.stance)
+    power = servo_power_rows(x.joint_torques, x.joint_velocities, servo)
     current = np.empty(n)
     path = np.zeros((n, 2))
+    thrust = x.thrust
     fraction = np.empty(thrust.shape)
     for i in range(n):
-        current[i] = power[i] / supply_v
+        current[i] = power[i] / servo.supply_v
         if on_path:
-            path[i, 0] = trunk_position[i, 1]
-            path[i, 1] = trunk_rpy[i, 2]
+            path[i, 0] = x.trunk_position[i, 1]
+            path[i, 1] = x.trunk_rpy[i, 2]
         for k in range(thrust.shape[1]):
             fraction[i, k] = thrust[i, k] / max_thrust
-    return (in_contact, utilisation, slip, cost, violation, lean, lean_rate, power, current,
-            path, fraction)
+    return Measured(in_contact, utilisation, slip, cost, violation, lean, lean_rate, power,
+                    current, path, fraction)
 
 
 def _merge(new: object, old: object, keep: np.ndarray) -> object:
@@ -139,4 +179,4 @@ def _merge(new: object, old: object, keep: np.ndarray) -> object:
     return type(new)(**fields)
 
 
-__all__ = ["Measurement", "measure"]
+__all__ = ["Measured", "MeasuredInput", "Measurement", "measure", "measured_rows"]

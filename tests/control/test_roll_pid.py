@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from husky_gym.control.protocol import BalanceInput, ThrustController
-from husky_gym.control.roll_pid import (
-    RollPID,
-    RollPIDGains,
+from husky_gym.control.roll_pid import RollPID, RollPIDGains
+from husky_gym.dynamics.support import (
     inverted_pendulum_roll,
     inverted_pendulum_roll_rate,
     support_lean,

@@ -10,7 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from husky_gym.control.roll_pid import RollPID, RollPIDGains, inverted_pendulum_roll
+from husky_gym.control.roll_pid import RollPID, RollPIDGains
+from husky_gym.dynamics.support import inverted_pendulum_roll
 from husky_gym.robot import names
 from husky_gym.robot.model import build_model, build_spec, to_xml
 from husky_gym.robot.params import (
