@@ -30,7 +30,7 @@ from mj_step_rate import steps_per_second  # this folder: the same bare-step tim
 from stepping import step_through
 
 import husky_gym  # noqa: F401
-from husky_gym.envs import signals
+from husky_gym.envs import task as signals
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import RobotParams, SceneParams
 

@@ -1,7 +1,7 @@
 """The docs' generated tables: env arguments, actions, observations, rewards, info keys, CLIs.
 
 Every table comes from the code's own declarations: ``EnvConfig``'s field docstrings, the
-observation layout, ``signals``' reward, failure and info docs, the registered ids and the
+observation layout, ``task``' reward, failure and info docs, the registered ids and the
 argument parsers of train.py and evaluate.py. A docs page asks for a table with a marker line::
 
     <!-- husky-gym: arguments HuskyWalk-v1 -->
@@ -27,7 +27,7 @@ from typing import Any
 from husky_gym.envs import CONTROL_HZ, ENV_IDS, EPISODE_S, LATEST_IDS
 from husky_gym.envs.config import ACTION_MODES, EnvConfig
 from husky_gym.envs.observation import observation_groups
-from husky_gym.envs.signals import (
+from husky_gym.envs.task import (
     FAILURE_DOCS,
     FAILURES,
     INFO_DOCS,
@@ -262,7 +262,7 @@ def info_table() -> str:
     missing = [k for k in INFO_KEYS if k not in INFO_DOCS]
     if missing:
         raise ValueError(f"info keys {missing} have no entry in INFO_DOCS "
-                         "(husky_gym/envs/signals.py)")
+                         "(husky_gym/envs/task.py)")
     rows = [(f"`{k}`", f"`{INFO_DOCS[k][0]}`", INFO_DOCS[k][1], INFO_DOCS[k][2])
             for k in INFO_KEYS]
     return _table(("key", "shape", "unit", "meaning"), rows)

@@ -1,1 +1,3 @@
-"""Numpy-only controllers acting on the thrusters (roll PID and, later, the linearised MPC)."""
+"""Controllers acting on the thrusters, batched over robots: the roll PID, Stabilize, the
+linearised and thrust MPC and the explicit reference governor. Imports neither mujoco nor
+gymnasium."""

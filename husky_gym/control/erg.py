@@ -39,7 +39,8 @@ from husky_gym.robot.params import is_finite_number, require
 
 @dataclass(frozen=True)
 class ERGParams:
-    """Tuning of the governor (``benchmarks/erg_friction.py`` measured the defaults).
+    """Tuning of the governor; docs/controllers.md ("The explicit reference governor") gives
+    the law these enter.
 
     Attributes:
         margin: utilisation the prediction must stay below, in (0, 1].

@@ -1,6 +1,6 @@
 """``HuskyEnv``: the Husky Carbon walking a Bezier trot, with thrust and foot corrections to learn.
 
-A single env is a batch of one robot (``envs/batch.py``), on the same code as
+A single env is a batch of one robot (``envs/batch_step.py``), on the same code as
 ``HuskyVectorEnv``; it never indexes MjData itself.
 """
 
@@ -12,9 +12,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from husky_gym.envs.batch import HuskyBatch
+from husky_gym.envs.batch_step import HuskyBatch
 from husky_gym.envs.config import EnvConfig
-from husky_gym.envs.signals import FAILURES, REWARD_TERMS
+from husky_gym.envs.task import FAILURES, REWARD_TERMS
 from husky_gym.sim.adapter import HuskySim
 from husky_gym.sim.render import display_available
 
@@ -29,7 +29,7 @@ class HuskyEnv(gym.Env):
     (``base_thrust``) and foot offsets added to the gait's targets, so a zero action walks the
     open-loop gait. Keyword arguments are ``EnvConfig``'s. The docs' page of each registered id
     has the action, observation, reward, termination, info and argument tables (generated from
-    ``EnvConfig``, the observation layout and ``envs.signals``) and the version history.
+    ``EnvConfig``, the observation layout and ``envs.task``) and the version history.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}

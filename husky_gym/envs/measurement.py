@@ -3,7 +3,7 @@
 ``measure`` turns the sim's raw reading and the gait's schedule into the quantities the
 observation, the reward, the termination check, the info dict and the base thrust controllers
 need: friction-cone metrics per foot, the inverted-pendulum roll error and its rate, and the pose
-relative to the path. Everything downstream is a pure function of it (``envs/signals.py``).
+relative to the path. Everything downstream is a pure function of it (``envs/task.py``).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Made by ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` (or by default,
 since every id registers it as its ``vector_entry_point``). It is the same batch as ``HuskyEnv``
-(``envs/batch.py``), so robot i seeded with s + i equals ``gym.make(id)`` reset with seed s + i.
+(``envs/batch_step.py``), so robot i seeded with s + i equals ``gym.make(id)`` reset with seed s + i.
 
 Autoreset: ``AutoresetMode.SAME_STEP``. A robot whose episode ends (terminated, or truncated after
 ``max_episode_steps``) is reset within the same ``step``: the returned observation and info are
@@ -23,9 +23,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from husky_gym.envs.batch import HuskyBatch
+from husky_gym.envs.batch_step import HuskyBatch
 from husky_gym.envs.config import EnvConfig
-from husky_gym.envs.signals import STEP_INFO_KEYS
+from husky_gym.envs.task import STEP_INFO_KEYS
 
 
 def _count(name: str, value: object, low: int) -> int:

@@ -1,4 +1,6 @@
-"""Numpy-only gait generation: Bezier curves, gait tables, the scheduler and leg kinematics.
+"""Gait generation: Bezier curves, gait tables, the scheduler, leg kinematics and limits; numpy,
+with numba-compiled kernels (``husky_gym.compiled``) whose readable forms are in
+``locomotion.reference``.
 
 Nothing in this package imports mujoco or gymnasium.
 """

@@ -547,10 +547,11 @@ class LegKinematics:
         if peak > _HUGE:
             row_peak = np.abs(pa).max(axis=-1, keepdims=True)
             pa = pa * np.where(row_peak > _HUGE, _HUGE / np.maximum(row_peak, _HUGE), 1.0)
-        return self._inverse(pa)
+        return self.inverse_trusted(pa)
 
-    def _inverse(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
-        """``inverse`` of trusted targets: finite, (..., 3), no coordinate beyond 1e100 m."""
+    def inverse_trusted(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """``inverse`` of trusted targets, unchecked: finite float, (..., 3), no coordinate
+        beyond 1e100 m (``inverse`` checks and scales)."""
         q, ok = _solve_rows(pa.reshape(-1, 3), self._l1, self._l2, self._sum_sq,
                             self._inv_2l1l2, self._hf_mid, self._cos_hf_mid, self._sin_hf_mid,
                             self._hf_half, self.joint_lower, self.joint_upper, self._arc_ca,

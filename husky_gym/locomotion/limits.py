@@ -331,10 +331,11 @@ class RateLimiter:
             raise ValueError(
                 f"q_target must have the joint shape {self._prev.shape}, got {target.shape}"
             )
-        return self._limit(target)
+        return self.limit_trusted(target)
 
-    def _limit(self, q_target: FloatArray) -> FloatArray:
-        """The limit for a trusted target (finite, of the joint shape, after a reset)."""
+    def limit_trusted(self, q_target: FloatArray) -> FloatArray:
+        """The limit of a trusted target, unchecked: finite, of the joint shape, after a
+        reset (``__call__`` checks all three)."""
         cmd = _limit_values(q_target.ravel(), self._prev.ravel(), self._step.ravel(),
                             self._lo_b.ravel(), self._hi_b.ravel()).reshape(self._prev.shape)
         self._prev = cmd

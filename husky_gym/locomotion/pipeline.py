@@ -301,23 +301,27 @@ class LegPipeline:
             roll = _per_robot(0.0 if roll_rad is None else roll_rad, self.n, "roll_rad")
         if capture_m is not None:
             capture = _per_robot(capture_m, self.n, "capture_m")
-        return self._step(residual, offset, heading, speed, roll, reach, capture)
+        return self.step_trusted(residual, offset, heading, speed, roll, reach, capture)
 
-    def _step(self, residual: FloatArray | None, offset: FloatArray, heading: FloatArray,
-              rate: FloatArray, roll: FloatArray | None = None,
-              reach: FloatArray | None = None,
-              capture: FloatArray | None = None) -> FloatArray:
+    def step_trusted(self, residual: FloatArray | None, offset: FloatArray,
+                     heading: FloatArray, rate: FloatArray, roll: FloatArray | None = None,
+                     reach: FloatArray | None = None,
+                     capture: FloatArray | None = None) -> FloatArray:
+        """``step`` of trusted inputs, unchecked: (N, 4, 3) finite residuals or None, (N,)
+        float offsets, headings and clock rates, and (N,) roll, reach and capture or None,
+        as ``step`` validates them (the batched env validates its actions once and calls
+        this)."""
         self._t += self.control_dt * rate
         # The inputs were checked at the edge: the inner functions of each part from here.
-        targets, self.timing = self.scheduler._targets(self._t)
+        targets, self.timing = self.scheduler.targets_trusted(self._t)
         if self.placement is not None:
             targets[:, :, 1] += self.placement.update(self.timing, offset, heading, roll, reach,
                                                       capture)
         if residual is not None:
             targets += residual
         self.foot_targets = targets
-        q, self.reachable = self.kinematics._inverse(targets)
-        self.command = self.limiter._limit(q).reshape(self.n, 12)
+        q, self.reachable = self.kinematics.inverse_trusted(targets)
+        self.command = self.limiter.limit_trusted(q).reshape(self.n, 12)
         return self.command.copy()
 
     @property

@@ -601,8 +601,9 @@ class GaitScheduler:
         """
         return np.matmul(table.take(piece, axis=0), pw[:, :, None]).reshape(-1, N_LEGS, 3)
 
-    def _targets(self, t: FloatArray) -> tuple[FloatArray, GaitTiming]:
-        """Targets (N, 4, 3) [m] and timing of (N,) arrays at valid times t (N,) [s]."""
+    def targets_trusted(self, t: FloatArray) -> tuple[FloatArray, GaitTiming]:
+        """Targets (N, 4, 3) [m] and timing of (N,) arrays at trusted times t, unchecked: a
+        finite (N,) float array >= 0, s (``targets_at`` checks them)."""
         piece, segment, block, s, phase, powers = self._locate(t)
         targets = self._polynomial(self._pos, piece, powers)
         done = piece == self._k + 2
@@ -620,7 +621,7 @@ class GaitScheduler:
         (targets (N, 4, 3), timing of (N,) arrays, stance (N, 4)).
         """
         times, single = self._times(t)
-        targets, timing = self._targets(times)
+        targets, timing = self.targets_trusted(times)
         if not single:
             return targets, timing
         return targets[0], GaitTiming(

@@ -119,6 +119,21 @@ class HuskySim:
 
     # -- time and stepping
     @property
+    def servo_actuators(self) -> np.ndarray:
+        """(12,) actuator ids of the servos, joint order (names.SERVOS)."""
+        return self._servos
+
+    @property
+    def thruster_actuators(self) -> np.ndarray:
+        """(4,) actuator ids of the EDFs, order FR, FL, BR, BL."""
+        return self._thrusters
+
+    @property
+    def leg_foot_geoms(self) -> tuple:
+        """Each leg's foot geom ids (FR, FL, BR, BL), in suffix order."""
+        return self._leg_foot_geoms
+
+    @property
     def time(self) -> float:
         return float(self.data.time)
 

@@ -272,7 +272,7 @@ class HuskySimBatch:
     def _setup(self, state: np.ndarray | None) -> None:
         first = self._sims[0]
         model = first.model
-        actuators = np.concatenate([first._servos, first._thrusters])
+        actuators = np.concatenate([first.servo_actuators, first.thruster_actuators])
         if sorted(actuators.tolist()) != list(range(model.nu)):
             raise ValueError("the model's actuators are not the 12 servos and 4 EDFs")
         batch = mujoco.batch.Batch(model, self.n, nthread=min(self.threads, self.n),
@@ -319,7 +319,7 @@ class HuskySimBatch:
         kinematic += [names.SENSOR_COM_POSITION, names.SENSOR_COM_VELOCITY]
         self._kinematic = np.array(_sensor_span(model, kinematic))
         foot_geoms = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
-                      for geoms in first._leg_foot_geoms for g in geoms]
+                      for geoms in first.leg_foot_geoms for g in geoms]
         self._geoms_per_leg = len(foot_geoms) // len(names.LEGS)
         contacts = [names.foot_contact_sensor(g) for g in foot_geoms]
         self._contacts = slice(*_sensor_span(model, contacts))

@@ -215,7 +215,7 @@ def on_episode_end(*, episode: Any, metrics_logger: Any = None, **kwargs: Any) -
     ``husky_distance_m``)."""
     if metrics_logger is None:
         return
-    from husky_gym.envs.signals import FAILURES
+    from husky_gym.envs.task import FAILURES
 
     first, last = episode.get_infos(0), episode.get_infos(-1)
     failure = last.get("failure")

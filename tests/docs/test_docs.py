@@ -16,7 +16,7 @@ import pytest
 from husky_gym import docs_tables
 from husky_gym.envs import ENV_IDS, LATEST_IDS
 from husky_gym.envs.config import EnvConfig
-from husky_gym.envs.signals import FAILURES, INFO_DOCS, INFO_KEYS, REWARD_TERMS
+from husky_gym.envs.task import FAILURES, INFO_DOCS, INFO_KEYS, REWARD_TERMS
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"

@@ -7,7 +7,7 @@ import math
 import time
 from pathlib import Path
 
-from husky_gym.envs import signals
+from husky_gym.envs import task as signals
 
 
 def _stages(monkeypatch, load_benchmark):

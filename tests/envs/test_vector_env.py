@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode
 
 import husky_gym  # noqa: F401  (registers the ids)
 from husky_gym.envs import LATEST_IDS
-from husky_gym.envs.signals import INFO_KEYS
+from husky_gym.envs.task import INFO_KEYS
 
 # Everything that draws random numbers or carries state between steps, one set per base thrust.
 REALISM = {"push_magnitude": (8.0, 12.0), "push_duration": (0.1, 0.1),

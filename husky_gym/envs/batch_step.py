@@ -3,7 +3,7 @@
 ``HuskyEnv`` is a batch of one and ``HuskyVectorEnv`` a batch of N, on the same code: one step
 validates the actions once, runs the base thrust controller and the leg pipeline for all robots,
 steps MuJoCo (``sim.batch``, C threads), builds one ``Measurement`` and derives observation,
-reward, termination and info from it (``envs/signals.py``). Each robot draws its randomness from
+reward, termination and info from it (``envs/task.py``). Each robot draws its randomness from
 its own generator, so robot k of a batch equals a single env seeded like it.
 """
 
@@ -21,7 +21,7 @@ from husky_gym.control.roll_pid import RollPID, RollPIDGains
 from husky_gym.control.stabilize import Stabilize
 from husky_gym.dynamics.allocation import ThrusterAllocation
 from husky_gym.dynamics.friction import ConeMetricParams
-from husky_gym.envs import signals
+from husky_gym.envs import task
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement, measure
 from husky_gym.envs.observation import ObservationLayout, observation_groups
@@ -247,10 +247,10 @@ class HuskyBatch:
         if noise is not None:
             drawn, noise = noise, np.zeros((self.n, self.layout.size))
             noise[robots] = drawn
-        obs = signals.observation(self.measured, self.state.previous_action, self.layout, noise,
+        obs = task.observation(self.measured, self.state.previous_action, self.layout, noise,
                                   self.state.speed_command)
         self.last_obs[robots] = obs[robots]
-        info = signals.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
+        info = task.info(self.measured, None, np.zeros(self.n), self._idle.copy(),
                             self.state.gait_rate.copy(), np.zeros(self.n, dtype=int),
                             self.state.speed_command.copy(),
                             self.curriculum_level.astype(np.float64))
@@ -324,10 +324,10 @@ class HuskyBatch:
             s = self.measured.sim
             capture = CAPTURE_FRACTION * capture_offset(s.com_velocity[:, 1],
                                                         s.com_position[:, 2] - self._support_z)
-            targets = self.pipeline._step(residual, path[:, 0], path[:, 1], st.gait_rate,
+            targets = self.pipeline.step_trusted(residual, path[:, 0], path[:, 1], st.gait_rate,
                                           s.trunk_rpy[:, 0], self._reach, capture)
         else:
-            targets = self.pipeline._step(residual, path[:, 0], path[:, 1], st.gait_rate)
+            targets = self.pipeline.step_trusted(residual, path[:, 0], path[:, 1], st.gait_rate)
         self.sim.set_controls(targets, thrust, self._disturbances())
         self.sim.step(cfg.frame_skip)
 
@@ -336,27 +336,27 @@ class HuskyBatch:
         any_diverged = bool(diverged.any())
         m = fresh.where(~diverged, self.measured)
         shown = st.previous_action if cfg.previous_action_delay else a
-        obs = signals.observation(m, shown, self.layout, self._step_noise(diverged),
+        obs = task.observation(m, shown, self.layout, self._step_noise(diverged),
                                   st.speed_command)
         x_velocity = (m.sim.trunk_position[:, 0]
                       - self.measured.sim.trunk_position[:, 0]) / self.dt
-        terms = signals.reward_terms(m, x_velocity, a, st.previous_action, cfg,
+        terms = task.reward_terms(m, x_velocity, a, st.previous_action, cfg,
                                      st.speed_command)
-        failure = signals.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
+        failure = task.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
                                         self.on_path)
         if any_diverged:  # a diverged robot shows its last state, earns nothing, fails
             obs[diverged] = self.last_obs[diverged]
             x_velocity[diverged] = 0.0
             for value in terms.values():
                 value[diverged] = 0.0
-            failure[diverged] = signals.DIVERGED
-        reward = signals.total_reward(terms)
+            failure[diverged] = task.DIVERGED
+        reward = task.total_reward(terms)
         st.steps += 1
         st.failed = failure > 0
         if cfg.curriculum_advance_on == "tracking":  # what the curriculum's advance averages
             error = (x_velocity - st.speed_command) / cfg.tracking_sigma
             st.tracking_sum += np.exp(-error * error)
-        info = signals.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
+        info = task.info(m, terms, x_velocity, thrust, st.gait_rate.copy(), failure,
                             st.speed_command.copy(), self.curriculum_level.astype(np.float64))
         if any_diverged:
             info["cost"][diverged] = 0.0
