@@ -49,8 +49,9 @@ _SCALE_SETTERS = {"friction": "set_friction_scale", "trunk_mass": "set_trunk_mas
 
 
 @kernel
-def _clipped_actions(a):  # pragma: no cover - compiled
-    """(N, k) actions clipped to [-1, 1] and whether every value was finite."""
+def clipped_actions(a):  # pragma: no cover - compiled
+    """(N, k) float actions clipped to [-1, 1] and whether every value was finite (the
+    step's one check of the actions)."""
     out = np.empty(a.shape)
     finite = True
     for i in range(a.shape[0]):
@@ -61,9 +62,10 @@ def _clipped_actions(a):  # pragma: no cover - compiled
 
 
 @kernel
-def _push_forces(t, push_ends, push_force, dt):  # pragma: no cover - compiled
-    """(N, 3) trunk forces of the pushes at sim time t (N,): a robot's lateral push until it
-    ends, with half a control step of slack (accumulated float time would add a step)."""
+def push_forces(t, push_ends, push_force, dt):  # pragma: no cover - compiled
+    """(N, 3) trunk forces of the pushes at sim time t (N,), trusted float arrays: a robot's
+    lateral push until it ends, with half a control step of slack (accumulated float time would
+    add a step)."""
     force = np.zeros((t.shape[0], 3))
     for i in range(t.shape[0]):
         if t[i] < push_ends[i] - 0.5 * dt:
@@ -287,7 +289,7 @@ class HuskyBatch:
         shape = (self.n, self.config.action_size)
         if a.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-        clipped, finite = _clipped_actions(a)
+        clipped, finite = clipped_actions(a)
         if not finite:
             rows, cols = np.nonzero(~np.isfinite(a))
             raise ValueError("actions must be finite; got NaN or inf at (robot, index) "
@@ -399,7 +401,7 @@ class HuskyBatch:
             st.push_force[i] = magnitude * rng.choice([-1.0, 1.0])
             st.push_ends[i] = t[i] + rng.uniform(*cfg.push_duration)
             st.next_push[i] = st.push_ends[i] + rng.uniform(*cfg.push_interval)
-        force = _push_forces(t, st.push_ends, st.push_force, self.dt)
+        force = push_forces(t, st.push_ends, st.push_force, self.dt)
         if cfg.rope_fraction > 0 or cfg.rope_lowering_s > 0:
             force[:, 2] = self._rope_force(t)
         return force

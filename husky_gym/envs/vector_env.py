@@ -2,7 +2,8 @@
 
 Made by ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` (or by default,
 since every id registers it as its ``vector_entry_point``). It is the same batch as ``HuskyEnv``
-(``envs/batch_step.py``), so robot i seeded with s + i equals ``gym.make(id)`` reset with seed s + i.
+(``envs/batch_step.py``), so robot i seeded with s + i equals ``gym.make(id)`` reset with seed
+s + i.
 
 Autoreset: ``AutoresetMode.SAME_STEP``. A robot whose episode ends (terminated, or truncated after
 ``max_episode_steps``) is reset within the same ``step``: the returned observation and info are
