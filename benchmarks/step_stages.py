@@ -37,7 +37,7 @@ from husky_gym.robot.params import RobotParams, SceneParams
 # (stage, where its function lives, attribute): timed in this order of the step.
 _BATCH_STAGES = (("check actions", "batch", "check_actions"),
                  ("thrust command", "batch", "_thrust_command"),
-                 ("leg pipeline", "pipeline", "_step"),
+                 ("leg pipeline", "pipeline", "step_trusted"),
                  ("disturbances", "batch", "_disturbances"),
                  ("write controls", "sim", "set_controls"),
                  ("physics", "sim", "step"),
