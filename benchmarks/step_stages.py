@@ -29,14 +29,14 @@ import numpy as np
 from timing import mj_steps_per_second, random_actions, step_through
 
 import husky_gym  # noqa: F401
-from husky_gym.envs import signals
+from husky_gym.envs import task as signals
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import RobotParams, SceneParams
 
 # (stage, where its function lives, attribute): timed in this order of the step.
 _BATCH_STAGES = (("check actions", "batch", "check_actions"),
                  ("thrust command", "batch", "_thrust_command"),
-                 ("leg pipeline", "pipeline", "_step"),
+                 ("leg pipeline", "pipeline", "step_trusted"),
                  ("disturbances", "batch", "_disturbances"),
                  ("write controls", "sim", "set_controls"),
                  ("physics", "sim", "step"),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import time
 
-from husky_gym.envs import signals
+from husky_gym.envs import task as signals
 
 
 def test_a_stage_called_inside_another_counts_for_the_outer_one(load_benchmark) -> None:
