@@ -587,12 +587,13 @@ def _learn(plan: Plan, run: Path, algo: Any, start: int, stop: StopOnSigint,
     robots = max(args.num_env_runners, 1) * args.envs_per_runner
     if args.verbose:
         where = args.address or "a Ray started on this machine"
+        batch = plan.config["rllib"]["train_batch_size_per_learner"]
         print(f"rllib: {args.env} on {where}: {args.num_env_runners} EnvRunner(s) x "
               f"{args.envs_per_runner} robot(s), {args.num_learners or 'no'} Learner actor(s) "
-              f"(0: learning in this process), {plan.settings['train_batch_size_per_learner']} "
+              f"(0: learning in this process), {batch} "
               f"steps per update; run folder {run}", flush=True)
-        if plan.checkpoint is not None:
-            print(f"resuming {run} at step {start} from {plan.checkpoint[1]}", flush=True)
+        if plan.resume.path is not None:
+            print(f"resuming {run} at step {start} from {plan.resume.path}", flush=True)
     sessions = len(list((run / "tb").glob("rllib_ppo_*"))) if (run / "tb").is_dir() else 0
     writer = _Writer(run / "tb" / f"rllib_ppo_{sessions + 1}")
     eval_seeds = [args.seed + EVAL_SEED_OFFSET + i for i in range(args.eval_episodes)]

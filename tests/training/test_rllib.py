@@ -241,3 +241,36 @@ def test_a_run_survives_a_killed_env_runner_and_evaluate_loads_it(
     assert sorted(e["policy"] for e in episodes) == sorted(["pid", str(run)])
     ours = next(e for e in episodes if e["policy"] == str(run))
     assert ours["steps"] > 0 and ours["env"] == ENV
+
+
+@needs_ray
+def test_ctrl_c_saves_a_checkpoint_and_the_run_resumes_from_it(
+        local_ray, tmp_path: Path, tiny_hyperparams: Path, capsys) -> None:
+    """SIGINT during an iteration: the driver's handler asks to stop, the backend checkpoints
+    at the end of that iteration and raises TrainingInterrupted; a resume continues from that
+    checkpoint to the run's total."""
+    from husky_gym.training.driver import TrainingInterrupted
+
+    total = 8 * 256
+    sent: list[int] = []
+
+    def on_iteration(algo, result) -> None:
+        if not sent:
+            sent.append(int(result["num_env_steps_sampled_lifetime"]))
+            os.kill(os.getpid(), signal.SIGINT)
+
+    args = TrainArgs(backend="rllib", env=ENV, hyperparams=str(tiny_hyperparams),
+                     timesteps=total, run_dir=str(tmp_path / "runs"), num_env_runners=1,
+                     envs_per_runner=2, eval_freq=total, eval_episodes=1,
+                     checkpoint_freq=total, progress_bar=False, verbose=0)
+    with pytest.raises(TrainingInterrupted) as interrupted:
+        train(args, on_iteration=on_iteration)
+    run = interrupted.value.run
+    assert sent and interrupted.value.num_timesteps == sent[0] < total
+    assert interrupted.value.saved == rb.checkpoints(run)[-1][1]
+    assert rb.checkpoints(run)[-1][0] == sent[0]
+    assert (run / "actor.pt").is_file()  # the interrupted session's actor, for evaluate.py
+    assert "Continue with: train.py --resume" in capsys.readouterr().out
+    train(TrainArgs(resume=str(run), progress_bar=False, verbose=1))
+    assert f"resuming {run} at step {sent[0]}" in capsys.readouterr().out
+    assert rb.checkpoints(run)[-1][0] >= total
