@@ -369,11 +369,11 @@ class State:
 
 
 def run_folder_of(path: Path) -> Path:
-    """The run folder of a run folder, or of a model file inside one (checkpoints/ included)."""
+    """The run folder of a run folder, or of a model file or checkpoint inside one."""
     path = Path(path)
-    if path.is_dir():
-        return path
-    return path.parent.parent if path.parent.name == CHECKPOINTS_DIR else path.parent
+    if path.parent.name == CHECKPOINTS_DIR:  # a checkpoint's zip, or an RLlib checkpoint folder
+        return path.parent.parent
+    return path if path.is_dir() else path.parent
 
 
 def states(run: Path) -> list[State]:

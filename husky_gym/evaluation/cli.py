@@ -7,6 +7,7 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from husky_gym.envs.kwargs import parse_env_kwargs
 from husky_gym.evaluation import (
@@ -23,6 +24,12 @@ from husky_gym.evaluation import (
 from husky_gym.evaluation.curves import has_logs, plot_learning_curves
 from husky_gym.evaluation.grid import ENV_ID as GRID_ENV_ID
 from husky_gym.evaluation.grid import GRID, run_grid
+
+# The defaults of a comparison, and those of --grid (its env is the grid's own).
+DEFAULTS: dict[str, Any] = {"policies": ["open-loop", "pid"], "envs": ["HuskyNarrowPath-v1"],
+                            "episodes": 20, "out": Path("results/eval")}
+GRID_DEFAULTS: dict[str, Any] = {"policies": ["pid", "mpc"], "episodes": 50,
+                                 "out": Path("results/robustness_grid")}
 
 
 def _integer(low: int) -> Callable[[str], int]:
@@ -54,19 +61,22 @@ def build_parser() -> argparse.ArgumentParser:
     from husky_gym.policies import BASELINES
 
     p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__)
-    p.add_argument("--policies", nargs="+", default=["open-loop", "pid"], type=_policy_name,
+    p.add_argument("--policies", nargs="+", default=None, type=_policy_name,
                    help=f"baseline names ({', '.join(BASELINES)}; the +erg ones on envs with "
                         "speed_action=True), shipped agents, run folders (their best model), "
                         "model zips or exported TorchScript actors (.pt; an RLlib run folder "
                         "gives its best_actor.pt); the observation statistics saved beside a "
-                        "model are applied")
-    p.add_argument("--envs", nargs="+", default=["HuskyNarrowPath-v1"],
-                   help="env ids; every policy runs on each")
+                        "model are applied (default: " + " ".join(DEFAULTS["policies"]) + "; "
+                        "with --grid " + " ".join(GRID_DEFAULTS["policies"]) + ")")
+    p.add_argument("--envs", nargs="+", default=None,
+                   help="env ids; every policy runs on each (default "
+                        f"{' '.join(DEFAULTS['envs'])})")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env kwargs (Python literals) applied to every env, e.g. "
                         "'friction_range=(0.5, 0.5)'; an agent's training kwargs come first")
-    p.add_argument("--episodes", type=_integer(1), default=20, help="episodes per policy and "
-                   "env (>= 1)")
+    p.add_argument("--episodes", type=_integer(1), default=None,
+                   help="episodes per policy and env (>= 1; default "
+                        f"{DEFAULTS['episodes']}, with --grid {GRID_DEFAULTS['episodes']})")
     p.add_argument("--seed", type=_integer(0), default=0,
                    help="first seed (>= 0); episodes use seed .. seed+N-1, the same for "
                         "every policy")
@@ -75,9 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run every episode in its own env; by default the baselines that act "
                         "on batches and trained agents run their episodes as one vector env "
                         "(the same episodes and metrics, except control_time_us)")
-    p.add_argument("--out", type=Path, default=Path("results/eval"),
+    p.add_argument("--out", type=Path, default=None,
                    help="output folder: results.md, results.csv, results.json, "
-                        "comparison.png, traces.png, videos")
+                        f"comparison.png, traces.png, videos (default {DEFAULTS['out']}, with "
+                        f"--grid {GRID_DEFAULTS['out']})")
     p.add_argument("--video", action="store_true",
                    help="a video of the first seed's episode per policy")
     p.add_argument("--video-format", choices=VIDEO_FORMATS, default="mp4",
@@ -100,7 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    return build_parser().parse_args(argv)
+    """The command line, the defaults of its mode (a comparison, or --grid) filled in."""
+    args = build_parser().parse_args(argv)
+    for name, value in (GRID_DEFAULTS if args.grid is not None else DEFAULTS).items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    return args
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -165,18 +181,18 @@ def _log(line: str) -> None:
 def _main_grid(args: argparse.Namespace) -> None:
     """``evaluate.py --grid``: the robustness grid (husky_gym.evaluation.grid)."""
     given = [flag for flag, value, default in (
-        ("--envs", args.envs, ["HuskyNarrowPath-v1"]), ("--env-kwargs", args.env_kwargs, []),
+        ("--envs", args.envs, None), ("--env-kwargs", args.env_kwargs, []),
         ("--video", args.video, False), ("--one-at-a-time", args.one_at_a_time, False))
         if value != default]
     if given:
         sys.exit(f"evaluate.py: error: {', '.join(given)} do not apply to --grid (its envs are "
                  f"{GRID_ENV_ID} at the grid's points)")
-    out = args.out if args.out != Path("results/eval") else Path("results/robustness_grid")
+    out = args.out
     try:
         table = run_grid(args.policies, args.grid or list(GRID), args.episodes, out,
                          seed=args.seed, workers=args.workers, with_rows=args.with_rows,
-                         progress=not args.no_progress_bar)
+                         progress=not args.no_progress_bar, figure=not args.no_plots)
     except ValueError as err:
         sys.exit(f"evaluate.py: error: {err}")
     print(table)
-    print(f"wrote {out / 'results.md'}, results.json and grid.png")
+    print(f"wrote {out / 'results.md'}, results.json" + ("" if args.no_plots else " and grid.png"))

@@ -1,8 +1,8 @@
 """The robustness grid: policies on HuskyNarrowPathPush-v2 off the conditions they were tuned
 or trained on (``evaluate.py --grid``).
 
-    python evaluate.py --grid --policies pid mpc ppo-narrowpath-push \
-        [--episodes 50] [--workers 2] [--out results/robustness_grid] [--grid nominal ...] \
+    python evaluate.py --grid [POINT ...] --policies pid mpc ppo-narrowpath-push \
+        [--episodes 50] [--workers 2] [--out results/robustness_grid] \
         [--with-rows EARLIER/results.json]
 
 Every grid point changes one condition from the nominal env (beam 0.1 m, friction 0.6, nominal
@@ -99,11 +99,13 @@ def _earlier_rows(path: Path, specs: dict[str, EnvSpec], seeds: list[int],
 
 
 def run_grid(policies: list[str], points: list[str], episodes: int, out: Path, seed: int = 0,
-             workers: int = 1, with_rows: Path | None = None, progress: bool = False) -> str:
+             workers: int = 1, with_rows: Path | None = None, progress: bool = False,
+             figure: bool = True) -> str:
     """Every policy at every grid point on the same seeded episodes; writes ``results.md``
-    (the table, also returned), ``results.json`` (rows and episodes) and ``grid.png`` to
-    ``out``. ``with_rows``: an earlier run's results.json over the same points and seeds,
-    whose other policies join the table and the figure without being run again. ValueError
+    (the table, also returned), ``results.json`` (rows and episodes) and, with ``figure``,
+    ``grid.png`` to ``out``. ``with_rows``: an earlier run's results.json over the same
+    points and seeds, whose other policies join the table and the figure without being run
+    again. ValueError
     for an unknown point or unusable ``with_rows``, before anything runs."""
     unknown = [p for p in points if p not in GRID]
     if unknown:
@@ -137,7 +139,8 @@ def run_grid(policies: list[str], points: list[str], episodes: int, out: Path, s
     (out / "results.json").write_text(json.dumps(
         {"rows": rows, "episodes": earlier_episodes + [asdict(e) for e in ran]}, indent=1,
         default=float))
-    grid_figure(rows, points, label_to_point, shown, out / "grid.png", episodes)
+    if figure:
+        grid_figure(rows, points, label_to_point, shown, out / "grid.png", episodes)
     return table
 
 

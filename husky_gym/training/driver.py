@@ -332,7 +332,6 @@ def plan_new(args: TrainArgs) -> Plan:
     backend = get_backend(resolved.backend)
     backend.check_flags(resolved)
     try:
-        hp.check_algo(resolved.algo, backend.hp_backend)
         backend.check_algo(resolved.algo)
     except ValueError as err:
         raise ValueError(f"--algo {resolved.algo} --backend {resolved.backend}: {err}") \
@@ -349,7 +348,6 @@ def plan_new(args: TrainArgs) -> Plan:
     config = round_trip({**config, **backend.settings(params, config["n_envs"], where)})
     params = hp.Hyperparams.from_config(_hyperparams_of(config), "config")
     check_env(resolved.env, params.env_kwargs)
-    resolved = dataclasses.replace(resolved, env_kwargs=dict(params.env_kwargs))
     return Plan(args=resolved, backend=backend, params=params, config=config,
                 total=params.n_timesteps)
 
@@ -364,14 +362,17 @@ def _read_record(path: Path, what: str) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"--resume: {path.parent} has no {path.name}; it is not a run folder "
                          f"train.py made ({what})")
-    return runs.read_yaml(path, "--resume:")
+    record = runs.read_yaml(path, "--resume:")
+    if not record:
+        raise ValueError(f"--resume: {path} is empty; it should hold {what}")
+    return record
 
 
 def plan_resume(args: TrainArgs) -> Plan:
     target = Path(args.resume)
-    run = runs.run_folder_of(target) if target.exists() else None
-    if run is None or not (run / runs.ARGS_FILE).is_file() and not target.is_dir():
+    if not target.exists():
         raise ValueError(f"--resume must be a run folder or a model .zip of one, got {target}")
+    run = runs.run_folder_of(target)
     explicit = None if target.resolve() == run.resolve() else target
     config = _read_record(run / runs.CONFIG_FILE, "the hyperparameters it was trained with")
     recorded = _read_record(run / runs.ARGS_FILE, "the arguments it was started with")
@@ -385,7 +386,6 @@ def plan_resume(args: TrainArgs) -> Plan:
     where = str(run / runs.CONFIG_FILE)
     params = hp.Hyperparams.from_config(_hyperparams_of(config), where)
     try:
-        hp.check_algo(rec["algo"], backend.hp_backend)
         backend.check_algo(rec["algo"])
     except ValueError as err:
         raise ValueError(f"--resume: {run / runs.ARGS_FILE} records algo {rec['algo']!r} on "
@@ -422,7 +422,7 @@ def plan_resume(args: TrainArgs) -> Plan:
         raise contradiction("--run-dir", args.run_dir, str(run.parent.parent),
                             "the folder the run is in")
     if args.hyperparams is not None:
-        _compare_hyperparams(run, Path(args.hyperparams), rec, rec_env_kwargs,
+        _compare_hyperparams(run, backend, Path(args.hyperparams), rec, rec_env_kwargs,
                              recorded.get("n_envs"), params)
 
     point = backend.resume_point(run, explicit, params)
@@ -457,16 +457,16 @@ def plan_resume(args: TrainArgs) -> Plan:
                 extend_from=extend_from)
 
 
-def _compare_hyperparams(run: Path, path: Path, rec: dict[str, Any],
+def _compare_hyperparams(run: Path, backend: Backend, path: Path, rec: dict[str, Any],
                          rec_env_kwargs: dict[str, Any], rec_n_envs: Any,
                          params: hp.Hyperparams) -> None:
     """--hyperparams given on resume must hold the run's hyperparameters (its total aside)."""
-    given = hp.load(rec["algo"], rec["env"], path, get_backend(rec["backend"]).hp_backend)
+    given = hp.load(rec["algo"], rec["env"], path, backend.hp_backend)
     flag = f"--hyperparams {path}"
     pairs = [("policy", given.policy, params.policy),
              ("normalize", given.normalize, params.normalize),
              ("policy_kwargs", given.policy_kwargs, params.policy_kwargs)]
-    if rec_n_envs is None:
+    if rec_n_envs is None and backend.has_n_envs:
         pairs.append(("n_envs", given.n_envs, params.n_envs))
     for key in sorted(set(given.algo_kwargs) | set(params.algo_kwargs)):
         pairs.append((key, given.algo_kwargs.get(key, "<unset>"),
@@ -562,7 +562,29 @@ def train(args: TrainArgs, command: str | None = None, **backend_options: Any) -
                 print(f"\ninterrupted before training; continue with: {resume_command(run)}",
                       flush=True)
                 raise TrainingInterrupted(run, session.num_timesteps, None)
-            return session.learn(plan, run, stop)
+            try:
+                return session.learn(plan, run, stop)
+            except TrainingInterrupted:
+                raise
+            except KeyboardInterrupt:  # Ctrl-C twice: stopped at once, nothing saved
+                print(f"\nstopped at once at step {session.num_timesteps} without saving; the "
+                      f"run's newest saved state: {_newest(plan, run)}. Continue with: "
+                      f"{resume_command(run)}", flush=True)
+                raise TrainingInterrupted(run, session.num_timesteps, None) from None
+            except Exception:
+                print(f"\ntraining failed at step {session.num_timesteps}; nothing was saved "
+                      f"since the run's newest checkpoint. Continue with: "
+                      f"{resume_command(run)}", file=sys.stderr, flush=True)
+                raise
+
+
+def _newest(plan: Plan, run: Path) -> str:
+    """The run's newest saved state, for a message."""
+    try:
+        point = plan.backend.resume_point(run, None, plan.params)
+    except ValueError as err:
+        return f"unreadable ({err})"
+    return f"{point.path} ({point.steps} steps)" if point.path else "none yet"
 
 
 def _limit_xla_threads(threads: int) -> None:
@@ -584,8 +606,8 @@ def prepare_folder(plan: Plan, command: str | None) -> Path:
         (run / runs.CHECKPOINTS_DIR).mkdir(exist_ok=True)
         runs.write_text(run / runs.CONFIG_FILE,
                         yaml.safe_dump(plain(plan.config), sort_keys=False))
-        recorded = {**dataclasses.asdict(args), "timesteps": plan.total}
-        runs.write_text(run / runs.ARGS_FILE, yaml.safe_dump(plain(recorded), sort_keys=False))
+        runs.write_text(run / runs.ARGS_FILE,
+                        yaml.safe_dump(plain(dataclasses.asdict(args)), sort_keys=False))
         runs.append_line(run / runs.COMMAND_FILE, line)
         return run
     run = plan.run

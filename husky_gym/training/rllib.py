@@ -581,9 +581,10 @@ class _Writer:
         self.writer.close()
 
 
-def _learn(plan: Plan, run: Path, algo: Any, start: int, stop: StopOnSigint,
-           on_iteration: Callable[[Any, dict[str, Any]], None] | None) -> Path:
-    args = plan.args
+def _learn(plan: Plan, run: Path, session: RLlibSession, stop: StopOnSigint) -> Path:
+    """Training iterations up to the plan's total; ``session.num_timesteps`` follows them."""
+    args, algo, on_iteration = plan.args, session.algo, session.on_iteration
+    start = session.num_timesteps
     robots = max(args.num_env_runners, 1) * args.envs_per_runner
     if args.verbose:
         where = args.address or "a Ray started on this machine"
@@ -610,7 +611,7 @@ def _learn(plan: Plan, run: Path, algo: Any, start: int, stop: StopOnSigint,
             result = algo.train()
             new_steps = int(result["num_env_steps_sampled_lifetime"])
             fps = (new_steps - steps) / max(time.monotonic() - began, 1e-9)
-            steps = new_steps
+            steps = session.num_timesteps = new_steps
             writer.iteration(result, steps, fps)
             if on_iteration is not None:
                 on_iteration(algo, result)
@@ -800,7 +801,7 @@ class RLlibSession:
         self.algo, self.num_timesteps, self.on_iteration = algo, steps, on_iteration
 
     def learn(self, plan: Plan, run: Path, stop: StopOnSigint) -> Path:
-        return _learn(plan, run, self.algo, self.num_timesteps, stop, self.on_iteration)
+        return _learn(plan, run, self, stop)
 
     def finish(self, plan: Plan) -> None:
         """Every checkpoint writes its actor; nothing is left behind to bring up."""

@@ -12,7 +12,6 @@ signals) and a progress bar or progress lines.
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +45,9 @@ class SB3Backend(Backend):
 
     def run_kind(self, algo: str) -> str:
         return hp.run_kind(algo, self.name)
+
+    def check_algo(self, algo: str) -> None:
+        hp.check_algo(algo, self.name)
 
     def resume_point(self, run: Path, explicit: Path | None,
                      params: hp.Hyperparams) -> ResumePoint:
@@ -319,19 +321,8 @@ def _learn(plan: Plan, run: Path, model: Any, eval_env: Any, stop: StopOnSigint)
         print(f"\ninterrupted at step {model.num_timesteps}; saved {saved}. "
               f"Continue with: {resume_command(run)}", flush=True)
         raise TrainingInterrupted(run, model.num_timesteps, saved) from None
-    except KeyboardInterrupt:
+    except BaseException:  # the driver reports Ctrl-C twice and failures
         _close_progress(progress)
-        newest, _ = runs.newest_state(run, plan.params.normalize is not None)
-        kept = f"{newest.model} ({newest.steps} steps)" if newest else "none yet"
-        print(f"\nstopped at once at step {model.num_timesteps} without saving; the "
-              f"run's newest saved state: {kept}. Continue with: {resume_command(run)}",
-              flush=True)
-        raise TrainingInterrupted(run, model.num_timesteps, None) from None
-    except Exception:
-        _close_progress(progress)
-        print(f"\ntraining failed at step {model.num_timesteps}; nothing was saved since "
-              f"the run's newest checkpoint. Continue with: {resume_command(run)}",
-              file=sys.stderr, flush=True)
         raise
     stop.saving = True
     _save_final(model, run)

@@ -43,3 +43,14 @@ def test_grid_flags_are_checked(argv, message, capsys) -> None:
         main(["--policies", "pid", "--episodes", "1", *argv])
     # argparse prints its errors and exits 2; evaluate.py's own checks exit with the message
     assert message in capsys.readouterr().err + str(exit_.value.code)
+
+
+def test_each_mode_has_its_defaults() -> None:
+    from husky_gym.evaluation.cli import parse_args
+
+    plain, grid = parse_args([]), parse_args(["--grid"])
+    assert (plain.policies, plain.episodes, str(plain.out)) == (["open-loop", "pid"], 20,
+                                                                "results/eval")
+    assert (grid.policies, grid.episodes, str(grid.out)) == (["pid", "mpc"], 50,
+                                                             "results/robustness_grid")
+    assert parse_args(["--grid", "--episodes", "3"]).episodes == 3

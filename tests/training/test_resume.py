@@ -144,6 +144,7 @@ def test_resume_command_restores_the_run_as_recorded(tmp_path, monkeypatch) -> N
      "'pid'"),
     ({"run_dir": "elsewhere"}, "--run-dir", "", "'elsewhere'"),
     ({"hyperparams": "LR"}, "--hyperparams", "learning_rate", "0.001"),
+    ({"hyperparams": "ENV"}, "--hyperparams", "env_kwargs base_thrust", "'<unset>'"),
     ({"timesteps": 448}, "--timesteps 448", "total of 512", "448"),
     ({"timesteps": 100}, "--timesteps 100", "512 steps the run has already trained", "100"),
 ])
@@ -152,6 +153,9 @@ def test_resume_flags_that_contradict_the_run_are_errors(run_copy, tmp_path, giv
     if given.get("hyperparams") == "LR":
         given = {"hyperparams": str(_write(tmp_path / "lr.yml",
                                            TINY + "  learning_rate: 0.001\n"))}
+    if given.get("hyperparams") == "ENV":  # an env kwarg of the file the run did not have
+        given = {"hyperparams": str(_write(tmp_path / "env.yml",
+                                           TINY + "  env_kwargs: {base_thrust: pid}\n"))}
     if given.get("timesteps") == 448:  # a run stopped at 256 of its 512 steps
         for p in [run_copy / "model.zip", *run_copy.glob("checkpoints/*_384_*"),
                   *run_copy.glob("checkpoints/*_512_*")]:
@@ -364,3 +368,18 @@ def test_a_failing_save_leaves_the_previous_files_whole(run_copy, monkeypatch) -
         with zipfile.ZipFile(zip_path) as archive:
             assert archive.testzip() is None, zip_path
     assert not [p for p in run_copy.rglob("*") if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("record", ["args.yml", "config.yml"])
+def test_an_empty_record_is_refused(run_copy, record) -> None:
+    (run_copy / record).write_text("")
+    with pytest.raises(ValueError, match=f"{record} is empty"):
+        train(_resume(run_copy))
+
+
+def test_the_run_records_the_command_line_as_given(done_run) -> None:
+    """args.yml holds the flags as given (None: not given); the resolved values are in
+    config.yml, so a resume tells the run's own kwargs from the file's."""
+    recorded = yaml.safe_load((done_run / "args.yml").read_text())
+    assert recorded["env_kwargs"] == ENV_KWARGS and recorded["timesteps"] is None
+    assert yaml.safe_load((done_run / "config.yml").read_text())["n_timesteps"] == 512

@@ -113,6 +113,9 @@ def test_rllib_flags_need_the_rllib_backend(capsys: pytest.CaptureFixture) -> No
     with pytest.raises(SystemExit) as exit_info:
         main(["--backend", "rllib", "--n-envs", "4"])
     assert "--envs-per-runner" in str(exit_info.value)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--backend", "rllib", "--algo", "sac"])
+    assert "backend rllib trains ['ppo'], not sac" in str(exit_info.value)
 
 
 # ------------------------------------------------------------------ with Ray
