@@ -296,26 +296,6 @@ def model_files(path: Path) -> tuple[Path, Path | None]:
 
 
 
-def read_model_data(path: Path) -> dict[str, Any]:
-    """The ``data`` entry of an SB3 zip, deserialised (spaces, policy class, step count)."""
-    from stable_baselines3.common.save_util import json_to_data
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            text = archive.read("data").decode()
-        data = json_to_data(text)
-    except (zipfile.BadZipFile, KeyError, OSError, UnicodeDecodeError, ValueError,
-            EOFError, pickle.UnpicklingError) as err:
-        raise ValueError(f"{path} is not a stable-baselines3 model zip ({type(err).__name__}: "
-                         f"{err})") from err
-    missing = [k for k in ("num_timesteps", "policy_class", "observation_space",
-                           "action_space") if k not in data]
-    if missing:
-        raise ValueError(f"{path} is not a stable-baselines3 model zip: its data lacks "
-                         f"{missing}")
-    return data
-
-
 def num_timesteps(path: Path) -> int:
     """The step count an SB3 zip was saved at, read without loading the model."""
     try:

@@ -24,12 +24,14 @@ PURE = ("locomotion", "dynamics", "control")
 FORBIDDEN_IN_PURE = ("mujoco", "gymnasium", "torch", "stable_baselines3", "jax", "sbx", "ray")
 # Libraries only training and trained agents may import: a core install has none of them.
 LEARNING = ("torch", "stable_baselines3", "sbx", "jax", "ray", "optuna", "tensorboard")
-LEARNING_FREE = ("compiled", "robot", "sim", "locomotion", "dynamics", "control", "envs")
+LEARNING_FREE = ("compiled", "robot", "sim", "locomotion", "dynamics", "control", "envs",
+                 "runs")
 
 
-def _imports(path: Path) -> set[str]:
-    """Every module an import statement of ``path`` names, relative imports resolved."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+def _imports(path: Path, source: str | None = None) -> set[str]:
+    """Every module an import statement of ``path`` (or ``source`` as if it were that file)
+    names, relative imports resolved."""
+    tree = ast.parse(path.read_text() if source is None else source, filename=str(path))
     package = ["husky_gym", *path.relative_to(PACKAGE).parent.parts]
     found: set[str] = set()
     for node in ast.walk(tree):
@@ -63,14 +65,15 @@ def test_every_module_belongs_to_a_layer() -> None:
     assert not stray, f"modules outside the declared layers {ORDER}: {stray}"
 
 
-def layer_violations(path: Path) -> list[str]:
-    """The imports of ``path`` that point up the order or across to an undeclared layer."""
+def layer_violations(path: Path, source: str | None = None) -> list[str]:
+    """The imports of ``path`` (or of ``source`` placed there) that point up the order or
+    across to an undeclared layer."""
     layer = _layer(path)
     if layer not in ORDER:  # husky_gym/__init__.py registers the envs and sits above all
         return []
     rank = ORDER.index(layer)
     out = []
-    for module in sorted(_imports(path)):
+    for module in sorted(_imports(path, source)):
         parts = module.split(".")
         if parts[0] != "husky_gym" or len(parts) < 2 or parts[1] == layer:
             continue
@@ -104,14 +107,13 @@ def test_the_envs_and_below_need_no_learning_library(layer: str) -> None:
         assert not bad, f"{path.relative_to(PACKAGE)} imports {sorted(bad)}"
 
 
-def test_an_upward_import_is_caught(tmp_path: Path) -> None:
-    """The check itself: a deferred import of training from inside policies fails it."""
-    module = PACKAGE / "policies" / "_layering_probe.py"
-    module.write_text("def f():\n    from husky_gym.training import driver\n"
-                      "    from husky_gym import evaluation\n")
-    try:
-        assert layer_violations(module) == [
-            "husky_gym.evaluation (evaluation is above policies)",
-            "husky_gym.training (training is above policies)"]
-    finally:
-        module.unlink()
+def test_an_upward_import_is_caught() -> None:
+    """The check itself: deferred imports of training and evaluation inside a policies module
+    fail it."""
+    probe = PACKAGE / "policies" / "probe.py"  # never written: the source is checked as if
+    source = ("def f():\n    from husky_gym.training import driver\n"
+              "    from husky_gym import evaluation\n")
+    assert layer_violations(probe, source) == [
+        "husky_gym.evaluation (evaluation is above policies)",
+        "husky_gym.training (training is above policies)"]
+    assert layer_violations(probe, "from husky_gym import runs\n") == []

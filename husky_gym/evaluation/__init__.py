@@ -3,8 +3,9 @@
 One module per job: ``runner`` (episodes, one at a time or as vector envs, over worker
 processes), ``stats`` (summary rows, Wilson intervals), ``report`` (markdown, CSV, JSON),
 ``plots`` (figures, one colour per policy), ``curves`` (learning curves from a run's
-TensorBoard logs) and ``video`` (showcase episodes, MP4 or GIF).
-Everything is importable from here, as before the split.
+TensorBoard logs), ``video`` (showcase episodes, MP4 or GIF), ``grid`` (the robustness grid),
+``cli`` (evaluate.py's command line) and ``walk`` (a baseline's walk with its figures,
+``husky-walk``). The functions of the first six are importable from here.
 """
 
 from husky_gym.evaluation.plots import (

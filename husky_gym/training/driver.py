@@ -42,9 +42,6 @@ __all__ = ["DEFAULTS", "Plan", "StopOnSigint", "TrainArgs", "TrainingInterrupted
 DEFAULTS: dict[str, Any] = {"env": "HuskyNarrowPath-v1", "algo": "ppo", "seed": 0,
                             "run_dir": "runs", "eval_freq": 20_000, "eval_episodes": 5,
                             "checkpoint_freq": 50_000}
-# Arguments that do not change what a run computes; they may differ on --resume.
-RUN_INDEPENDENT = ("vec_env", "sim_threads", "device", "threads", "progress_bar", "verbose",
-                   "address")
 _COUNTS = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "threads",
            "sim_threads", "envs_per_runner")
 _NATURALS = ("seed", "num_env_runners", "num_learners")

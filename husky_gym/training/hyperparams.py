@@ -34,18 +34,18 @@ _SPECIAL = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "polic
             "env_wrapper", "frame_stack", "callback")
 _UNSUPPORTED = ("env_wrapper", "frame_stack", "callback")
 # Constructor arguments train.py sets itself, and the command-line flag that sets each.
-_SET_BY_TRAINER = {"policy": "the entry's policy", "env": "--env",
+_SET_BY_DRIVER = {"policy": "the entry's policy", "env": "--env",
                    "tensorboard_log": "the run folder", "policy_kwargs": "policy_kwargs",
                    "verbose": "--verbose", "seed": "--seed", "device": "--device",
                    "_init_setup_model": "train.py"}
 # Policy arguments the algorithm passes itself, and VecNormalize arguments train.py sets.
 _POLICY_SET_BY_ALGO = ("self", "observation_space", "action_space", "lr_schedule", "use_sde")
-_NORMALIZE_SET_BY_TRAINER = ("self", "venv", "training", "gamma")
+_NORMALIZE_SET_BY_DRIVER = ("self", "venv", "training", "gamma")
 
 
 @dataclass
 class Hyperparams:
-    """One env id's settings, split into what the trainer uses and the algorithm's kwargs."""
+    """One env id's settings, split into what the driver uses and the algorithm's kwargs."""
 
     n_timesteps: int
     policy: str = "MlpPolicy"
@@ -231,10 +231,10 @@ def check(params: Hyperparams, algo: str, where: str, backend: str = "sb3") -> N
     from stable_baselines3.common.vec_env import VecNormalize
 
     cls = algo_class(algo, backend)
-    accepted = _parameters(cls.__init__, exclude=("self", *_SET_BY_TRAINER))
+    accepted = _parameters(cls.__init__, exclude=("self", *_SET_BY_DRIVER))
     for key in params.algo_kwargs:
-        if key in _SET_BY_TRAINER:
-            raise ValueError(f"{where}: {key} is set by {_SET_BY_TRAINER[key]}, not by the "
+        if key in _SET_BY_DRIVER:
+            raise ValueError(f"{where}: {key} is set by {_SET_BY_DRIVER[key]}, not by the "
                              "hyperparameter file; remove it")
         if key not in accepted:
             raise ValueError(_unknown(where, repr(key), f"{cls.__name__}'s constructor", key,
@@ -252,7 +252,7 @@ def check(params: Hyperparams, algo: str, where: str, backend: str = "sb3") -> N
                                       f"{policy_cls.__name__} ({params.policy} of "
                                       f"{cls.__name__})", key, accepted))
     if params.normalize is not None:
-        accepted = _parameters(VecNormalize.__init__, exclude=_NORMALIZE_SET_BY_TRAINER)
+        accepted = _parameters(VecNormalize.__init__, exclude=_NORMALIZE_SET_BY_DRIVER)
         for key in params.normalize:
             if key not in accepted:
                 hint = " (gamma comes from the algorithm's gamma)" if key == "gamma" else ""

@@ -12,6 +12,8 @@ signals) and a progress bar or progress lines.
 from __future__ import annotations
 
 import contextlib
+import pickle
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,10 +148,30 @@ def find_checkpoint(path: Path) -> tuple[Path, Path, Path | None]:
     raise ValueError(f"--resume must be a run folder or a model .zip, got {path}")
 
 
+def read_model_data(path: Path) -> dict[str, Any]:
+    """The ``data`` entry of an SB3 (or SBX) zip, deserialised: spaces, policy class, steps."""
+    from stable_baselines3.common.save_util import json_to_data
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            text = archive.read("data").decode()
+        data = json_to_data(text)
+    except (zipfile.BadZipFile, KeyError, OSError, UnicodeDecodeError, ValueError,
+            EOFError, pickle.UnpicklingError) as err:
+        raise ValueError(f"{path} is not a stable-baselines3 model zip ({type(err).__name__}: "
+                         f"{err})") from err
+    missing = [k for k in ("num_timesteps", "policy_class", "observation_space",
+                           "action_space") if k not in data]
+    if missing:
+        raise ValueError(f"{path} is not a stable-baselines3 model zip: its data lacks "
+                         f"{missing}")
+    return data
+
+
 def _check_model_zip(state: ResumePoint, cls: type, env: Any, env_id: str) -> None:
     """ValueError saying what does not match, for a zip that cannot continue this run."""
     path = state.path
-    data = runs.read_model_data(path)
+    data = read_model_data(path)
     if data["num_timesteps"] != state.steps:
         raise ValueError(f"checkpoint {path} holds a model at {data['num_timesteps']} steps, "
                          f"not the {state.steps} its name says")
@@ -191,8 +213,6 @@ def _describe_space(space: Any, other: Any) -> str:
 
 
 def _load_stats(path: Path, venv: Any, env_id: str) -> Any:
-    import pickle
-
     from stable_baselines3.common.vec_env import VecNormalize
 
     try:
