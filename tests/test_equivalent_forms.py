@@ -6,8 +6,6 @@ The other kernels' reference forms live in the packages and are checked by tests
 
 from __future__ import annotations
 
-import math
-
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -15,9 +13,6 @@ import pytest
 
 import husky_gym  # noqa: F401  (registers the envs)
 from husky_gym.envs import task
-from husky_gym.locomotion.gaits import gait
-from husky_gym.locomotion.kinematics import LegKinematics
-from husky_gym.locomotion.pipeline import LegPipeline, leg_kinematics
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import FootParams, RobotParams, SceneParams
 from husky_gym.sim import HuskySim
@@ -34,59 +29,6 @@ def _bits(a, b) -> bool:
     """Same dtype, shape and bytes (so -0.0 is not 0.0)."""
     a, b = np.asarray(a), np.asarray(b)
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
-
-
-# -- leg pipeline ------------------------------------------------------------------------------
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
-
-
-def test_line_shift_is_the_blend_weight() -> None:
-    """The targets' shift onto the centre line is the shift times the blend weight, added to
-    the robots off the line, as first written in numpy."""
-    scheduler = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0).scheduler
-    times = np.linspace(0.0, scheduler.duration_s + 0.1, 2001)
-    targets, timing = scheduler.targets_at(times)
-    piece = scheduler._locate(times)[0]
-    plain = scheduler._polynomial(scheduler._pos, piece, scheduler._locate(times)[-1])
-    off = scheduler._off_line(times, timing.done)
-    assert off is not None and off.any() and not off.all()
-    plain[off, :, 1] += scheduler._line_shift * scheduler._line_blend(times[off])[0]
-    assert _bits(targets, plain)
-    for k in (0, 700, 2000):  # a robot alone gets its row's bits
-        assert _bits(scheduler.targets_at(float(times[k]))[0], targets[k])
-
-
-def test_path_placement_matches_the_vectorised_update() -> None:
-    """The batched update (one robot) against the update as first written in numpy."""
-    pipeline = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0)
-    placement, table = pipeline.placement, gait("narrow_trot")
-    pipeline.reset()
-    ref_heading, offset, lift, was = None, np.zeros(4), np.zeros(4), np.ones(4, dtype=bool)
-    rng = np.random.default_rng(4)
-    for _ in range(350):
-        lateral, heading = rng.normal(0, 0.02), rng.normal(0, 0.05)
-        pipeline.step(None, lateral, heading)
-        timing = pipeline.timing._replace(**{f: v[0] for f, v in pipeline.timing._asdict().items()})
-        ref_heading = heading if ref_heading is None else ref_heading
-        ref_heading += (heading - ref_heading) * placement._smoothing
-        stance = np.asarray(timing.stance)
-        lifted = was & ~stance
-        lift[lifted] = offset[lifted]
-        was = stance.copy()
-        if not (timing.done or stance.all()):
-            if timing.block < 0:
-                progress = np.full(4, timing.s)
-            else:
-                since = (timing.phase - np.asarray(table.phase)) % 1.0
-                progress = np.clip(since / (1.0 - table.duty), 0.0, 1.0)
-            target = (-placement.gain * lateral
-                      + placement.heading_gain * placement.landing_x * math.tan(ref_heading))
-            swing = ~stance
-            offset[swing] = lift[swing] + (target[swing] - lift[swing]) * _smoothstep(
-                progress[swing])
-        assert _same(placement.offset[0], offset)
 
 
 # -- sim adapter -------------------------------------------------------------------------------
@@ -165,136 +107,7 @@ def test_divergence_check_reads_warnings_and_non_finite_state() -> None:
         assert not sim.state_is_finite() and sim.diverged()
 
 
-# -- compiled kernels against the numpy forms they replaced ------------------------------------
-
-def _former_planar_ik(kin, a, b, d2):
-    cos_k = (d2 - kin._sum_sq) * kin._inv_2l1l2
-    c = np.minimum(np.maximum(cos_k, -1.0), 1.0)
-    knee = np.arccos(c)
-    knee += c - cos_k
-    big_a = kin._l1 + kin._l2 * c
-    big_b = kin._l2 * np.sqrt(1.0 - c * c)
-    return np.arctan2(b * big_a - a * big_b, a * big_a + b * big_b), knee
-
-
-def _wrap(angle):
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _former_project(kin, p):
-    """The workspace projection as written in numpy (LegKinematics._project before it was
-    compiled)."""
-    half, lo, hi, n = kin._hf_half, kin.joint_lower, kin.joint_upper, p.shape[0]
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    cm, sm = kin._cos_hf_mid, kin._sin_hf_mid
-    theta = np.arctan2(y * cm + z * sm, y * sm - z * cm)[:, None]
-    d_cand = _wrap(theta + np.array([0.0, np.pi]))
-    d_clip = np.minimum(np.maximum(d_cand, -half), half)
-    c = np.hypot(y, z)[:, None] * np.cos(d_clip - theta)
-    b = -x[:, None]
-    d2 = c * c + b * b
-    hs_in, k_in = _former_planar_ik(kin, c, b, d2)
-    tol = 1e-10
-    ok_in = ((hs_in >= lo[1] - tol) & (hs_in <= hi[1] + tol) & (k_in >= lo[2] - tol)
-             & (k_in <= hi[2] + tol))
-    exact = ok_in & (np.abs(d_cand) <= half + tol)
-    ca, cb, radius = kin._arc_ca, kin._arc_cb, kin._arc_r
-    c3, b3 = c[..., None], b[..., None]
-    d_arc = _wrap(np.arctan2(b3 - cb, c3 - ca) - kin._arc_mid)
-    d_arc = np.minimum(np.maximum(d_arc, -kin._arc_half), kin._arc_half)
-    ang = kin._arc_mid + d_arc
-    pa, pb = ca + radius * np.cos(ang), cb + radius * np.sin(ang)
-    cost = np.empty((n, 2, 5))
-    cost[..., 0] = np.where(exact, -np.inf, np.where(ok_in, -d2, np.inf))
-    cost[..., 1:] = pa * pa + pb * pb - 2.0 * (pa * c3 + pb * b3)
-    cand, opt = np.divmod(np.argmin(cost.reshape(n, 10), axis=-1), 5)
-    rows, arc = np.arange(n), np.maximum(opt - 1, 0)
-    d_best, interior = d_arc[rows, cand, arc], opt == 0
-    q = np.empty((n, 3))
-    q[:, 0] = d_clip[rows, cand] + kin._hf_mid
-    q[:, 1] = np.where(interior, hs_in[rows, cand], kin._arc_hs0[arc] + d_best * kin._arc_dhs[arc])
-    q[:, 2] = np.where(interior, k_in[rows, cand], kin._arc_k0[arc] + d_best * kin._arc_dk[arc])
-    return np.minimum(np.maximum(q, lo), hi), exact.any(axis=-1)
-
-
-def _former_inverse(kin, p):
-    x, y, z = p.T
-    if kin._hf_mid == 0.0:
-        u, v = -z, y
-    else:
-        cm, sm = kin._cos_hf_mid, kin._sin_hf_mid
-        u, v = y * sm - z * cm, y * cm + z * sm
-    sgn = np.copysign(1.0, u)
-    r = np.hypot(y, z)
-    raw = np.empty_like(p)
-    raw[:, 0] = np.arctan2(v * sgn, u * sgn)
-    if kin._hf_mid != 0.0:
-        raw[:, 0] += kin._hf_mid
-    raw[:, 1], raw[:, 2] = _former_planar_ik(kin, r * sgn, -x, x * x + r * r)
-    q = np.minimum(np.maximum(raw, kin.joint_lower), kin.joint_upper)
-    dev = np.abs(raw - q)
-    ok = dev[:, 0] + dev[:, 1] + dev[:, 2] <= 1e-10
-    if not ok.all():
-        q[~ok], ok[~ok] = _former_project(kin, p[~ok])
-    return q, ok
-
-
-@pytest.mark.parametrize("leg", ["default", "off-centre"])
-def test_inverse_kinematics_is_the_former_numpy_form(leg: str) -> None:
-    kin = leg_kinematics(ROBOT) if leg == "default" else LegKinematics(
-        thigh_length=0.3, shank_length=0.2, joint_lower=(-0.2, -2.0, 0.3),
-        joint_upper=(0.6, 1.0, math.pi))
-    rng = np.random.default_rng(24)
-    p = rng.normal(0, 0.12, (3000, 3)) + [0.0, 0.0, -0.15]  # many reachable, many not
-    p[:50] *= 10.0  # far outside
-    got_q, got_ok = kin.inverse(p)
-    q, ok = _former_inverse(kin, p)
-    assert 0 < ok.sum() < len(ok)
-    assert _bits(got_ok, ok) and _bits(got_q, q)
-    # The planar solutions, candidates broadcast against one target each.
-    c, b = rng.normal(0.15, 0.1, (300, 2)), rng.normal(0, 0.1, (300, 1))
-    for got, ref in zip(kin._planar_ik(c, b, c * c + b * b),
-                        _former_planar_ik(kin, c, b, c * c + b * b), strict=True):
-        assert _bits(got, ref)
-
-
-def test_gait_schedule_lookup_is_the_former_numpy_form() -> None:
-    scheduler = LegPipeline(gait("trot"), ROBOT, DT, 3.0).scheduler
-    t = np.concatenate([np.linspace(0.0, scheduler.duration_s + 0.2, 3001), [0.0, 1e-12]])
-    tau = t - scheduler._half
-    part = scheduler._part_starts.searchsorted(t, "right")
-    cycle = np.minimum(np.floor_divide(tau, scheduler._period), scheduler._repeats - 1)
-    local = tau - cycle * scheduler._period
-    block = scheduler._later_block_starts.searchsorted(local, "right")
-    s = np.clip((local - scheduler._block_starts[block]) / scheduler._durations[block], 0, 1)
-    piece, segment = block + 1, cycle.astype(np.intp) * scheduler._k + block + 1
-    walking = part == 1
-    s = np.where(walking, s, np.where(part == 0, t, tau - scheduler._walk_s) / scheduler._half)
-    s[part == 3] = 1.0
-    piece = np.where(walking, piece, scheduler._part_piece[part])
-    segment = np.where(walking, segment, scheduler._part_segment[part])
-    phase = tau / scheduler._period % 1.0
-    phase[phase >= 1.0] = 0.0
-    powers = np.multiply.accumulate(
-        np.concatenate([np.ones((len(t), 1)), np.repeat(s[:, None], scheduler._width - 1, 1)],
-                       axis=1), axis=1)
-    ref = (piece, segment, np.where(walking, block, -1), s, phase, powers)
-    assert len(set(part.tolist())) == 4  # both half steps, the gait and done
-    for got, want in zip(scheduler._locate(t), ref, strict=True):
-        assert _bits(got, want)
-
-
-def test_rate_limit_is_the_former_numpy_form() -> None:
-    pipeline = LegPipeline(gait("trot"), ROBOT, DT, 3.0, n=50)
-    limiter = pipeline.limiter
-    rng = np.random.default_rng(25)
-    for _ in range(20):
-        target = rng.normal(0, 1.0, (50, 4, 3))
-        prev, step = limiter._prev.copy(), limiter._step
-        cmd = np.minimum(np.maximum(target, prev - step), prev + step)
-        cmd = np.minimum(np.maximum(cmd, limiter._lo_b), limiter._hi_b)
-        assert _bits(limiter(target), cmd)
-
+# -- reward and failure kernels --------------------------------------------------------------
 
 @pytest.mark.parametrize("env_id", ["HuskyNarrowPathPush-v2", "HuskyNarrowPathSpeed-v0"])
 def test_reward_terms_and_failures_are_the_former_numpy_forms(env_id: str) -> None:

@@ -1,11 +1,17 @@
 """Every compiled kernel against its readable reference form, on random and edge-case inputs.
 
 The reference forms live beside the kernels (``dynamics.reference``, ``envs.reference``,
-``sim.reference``). Floats agree to RTOL relative (ATOL absolute near zero: sums in another
-order round differently); flags, choices and shapes agree exactly.
+``locomotion.reference``, ``sim.reference``) and read the same public constant bundles as the
+kernels. Floats agree to RTOL relative (ATOL absolute near zero: sums in another order round
+differently); flags, choices and shapes agree exactly. Where a reference does the kernel's
+operations in the kernel's order (the leg pipeline, the contact scan, the reward terms and
+failure codes) the two agree to the bit (``_bits``: dtype, shape and bytes, so -0.0 is not
+0.0).
 """
 
 from __future__ import annotations
+
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -21,11 +27,17 @@ from husky_gym.envs import reference as envs_ref
 from husky_gym.envs import task
 from husky_gym.envs.batch_step import clipped_actions, push_forces
 from husky_gym.envs.observation import ObservationLayout, observation_groups
+from husky_gym.locomotion import reference as loco_ref
+from husky_gym.locomotion.gaits import gait
+from husky_gym.locomotion.kinematics import LegKinematics
+from husky_gym.locomotion.pipeline import LegPipeline, leg_kinematics
 from husky_gym.robot.params import RobotParams, ThrusterParams
 from husky_gym.sim import reference as sim_ref
 from husky_gym.sim.adapter import rpy_rows
 
 RTOL, ATOL = 1e-12, 1e-12
+ROBOT = RobotParams()
+DT = 0.01
 
 
 def _close(got, want) -> None:
@@ -35,6 +47,12 @@ def _close(got, want) -> None:
         assert got.dtype == bool and np.array_equal(got, want)
     else:
         np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL, equal_nan=True)
+
+
+def _bits(got, want) -> None:
+    got, want = np.asarray(got), np.asarray(want)
+    assert got.dtype == want.dtype and got.shape == want.shape
+    assert got.tobytes() == want.tobytes()
 
 
 @pytest.mark.parametrize(("tilt", "yaw"), [(0.0, False), (20.0, False), (0.0, True)])
@@ -160,3 +178,95 @@ def test_observation(env_id: str) -> None:
             _close(task.observation(m, previous, batch.layout, n, speed),
                    envs_ref.observation(m, previous, batch.layout, n, speed))
     env.close()
+
+
+# -- locomotion --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("leg", ["default", "off-centre"])
+def test_inverse_kinematics(leg: str) -> None:
+    kin = leg_kinematics(ROBOT) if leg == "default" else LegKinematics(
+        thigh_length=0.3, shank_length=0.2, joint_lower=(-0.2, -2.0, 0.3),
+        joint_upper=(0.6, 1.0, math.pi))
+    rng = np.random.default_rng(24)
+    p = rng.normal(0, 0.12, (3000, 3)) + [0.0, 0.0, -0.15]  # many reachable, many not
+    p[:50] *= 10.0  # far outside
+    p[50:55] = [[0.0, 0.0, 0.0], [0.0, 0.0, -1e-9], [0.0, 0.0, 0.2], [0.3, 0.0, 0.0],
+                [-0.0, -0.0, -0.0]]  # at the hip, straight above and ahead of it
+    got_q, got_ok = kin.inverse(p)
+    q, ok = loco_ref.inverse(kin.constants, p)
+    assert 0 < ok.sum() < len(ok)
+    _bits(got_ok, ok)
+    _bits(got_q, q)
+    # The planar solutions, candidates broadcast against one target each.
+    c, b = rng.normal(0.15, 0.1, (300, 2)), rng.normal(0, 0.1, (300, 1))
+    for got, want in zip(kin.planar_ik(c, b, c * c + b * b),
+                         loco_ref.planar_ik(kin.constants, c, b, c * c + b * b), strict=True):
+        _bits(got, want)
+
+
+@pytest.mark.parametrize("name", ["trot", "narrow_trot"])
+def test_schedule_lookup_and_targets(name: str) -> None:
+    """The lookup over the whole timeline (both half steps, the gait, done, a time at 0 and
+    one just after it) and the targets, with the centre-line shift of a narrow gait."""
+    scheduler = LegPipeline(gait(name), ROBOT, DT, 3.0).scheduler
+    t = np.concatenate([np.linspace(0.0, scheduler.duration_s + 0.2, 3001), [0.0, 1e-12]])
+    t = np.concatenate([t, scheduler.clock.part_starts, np.nextafter(scheduler.clock.part_starts,
+                                                                     -np.inf)])
+    want = loco_ref.locate(scheduler.clock, t)
+    assert len(set(want[0].tolist()) & {0, scheduler.clock.blocks + 1,
+                                        scheduler.clock.blocks + 2}) == 3
+    for got, ref in zip(scheduler.locate(t), want, strict=True):
+        _bits(got, ref)
+    targets, timing = scheduler.targets_at(t)
+    line = scheduler.centre_line
+    assert (line is None) == (name == "trot")
+    _bits(targets, loco_ref.targets(scheduler.clock, scheduler.tables, line, t))
+    if line is not None:
+        weight = loco_ref.line_weight(line, t)
+        assert ((weight > 0) & (weight < 1)).any() and (weight == 0).any()
+    for k in (0, 700, 2000):  # a robot alone gets its row's bits
+        _bits(scheduler.targets_at(float(t[k]))[0], targets[k])
+
+
+def test_path_placement() -> None:
+    """A batch of robots on a narrow gait, some with reach and capture, against the reference
+    update of the state the placement held before each tick."""
+    n = 6
+    pipeline = LegPipeline(gait("narrow_trot"), ROBOT, DT, 3.0, n=n)
+    placement = pipeline.placement
+    rng = np.random.default_rng(4)
+    pipeline.step(None, np.zeros(n), np.zeros(n))  # the filter's first heading
+    phases = set()
+    for tick in range(350):
+        lateral, heading = rng.normal(0, 0.02, n), rng.normal(0, 0.05, n)
+        roll = rng.normal(0, 0.1, n)
+        extra = tick % 2 == 1
+        reach = rng.uniform(0.0, 0.03, n) if extra else None
+        capture = rng.normal(0, 0.01, n) if extra else None
+        state = (placement.heading.copy(), placement.was_stance.copy(),
+                 placement.offset.copy(), placement.lift_offset.copy())
+        pipeline.step(None, lateral, heading, roll_rad=roll if extra else None, reach_m=reach,
+                      capture_m=capture)
+        timing = pipeline.timing
+        h, lift, offset = loco_ref.placement(
+            placement.constants, state[0], heading, timing.stance, state[1], state[2],
+            state[3], timing.phase, timing.block, timing.s, lateral, capture, reach,
+            roll if extra else None)
+        _bits(placement.heading, h)
+        _bits(placement.lift_offset, lift)
+        _bits(placement.offset, offset)
+        phases.add(bool((timing.block < 0).any()))
+    assert phases == {False, True}  # ticks in the start half step and in the gait
+
+
+def test_rate_limit() -> None:
+    pipeline = LegPipeline(gait("trot"), ROBOT, DT, 3.0, n=50)
+    limiter = pipeline.limiter
+    rng = np.random.default_rng(25)
+    for _ in range(20):
+        target = rng.normal(0, 1.0, (50, 4, 3))
+        target[0] = limiter.last_command[0]  # no change
+        target[1, :, 0] = 1e3  # beyond every bound
+        previous = limiter.last_command
+        _bits(limiter.limit_trusted(target), loco_ref.rate_limit(limiter.bounds, target,
+                                                                 previous))

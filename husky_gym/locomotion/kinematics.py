@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,6 +75,52 @@ _ANGLE_TOL = 1e-10  # rad
 _HUGE = 1e100
 
 
+class WorkspaceArcs(NamedTuple):
+    """The four circular arcs that bound the planar (hs, knee) workspace, one entry per arc
+    ((4,) arrays): knee at its lower and upper limit, then hs at its lower and upper limit.
+
+    In planar coordinates (a, b) = (depth, -x) [m] an arc has centre (``ca``, ``cb``), radius
+    ``r``, mid angle ``mid`` and half width ``half`` [rad]; along it the free joint is the arc
+    angle minus a constant: at arc angle ``mid + d`` the joints are (``hs0 + d * dhs``,
+    ``k0 + d * dk``) [rad], ``dhs`` and ``dk`` 1 for the free joint and 0 for the fixed one.
+    """
+
+    ca: FloatArray
+    cb: FloatArray
+    r: FloatArray
+    mid: FloatArray
+    half: FloatArray
+    hs0: FloatArray
+    k0: FloatArray
+    dhs: FloatArray
+    dk: FloatArray
+
+
+class LegConstants(NamedTuple):
+    """What the IK kernels and their reference forms (``locomotion.reference``) read of a
+    :class:`LegKinematics`, derived once from its lengths [m] and ranges [rad].
+
+    Attributes:
+        l1, l2: thigh and shank lengths [m].
+        sum_sq: l1^2 + l2^2 [m^2]; inv_2l1l2: 1 / (2 l1 l2) [1/m^2] (the knee's cosine law).
+        hf_mid: centre of the hf range [rad], with its cosine and sine.
+        hf_half: half width of the hf range [rad].
+        lower, upper: (3,) joint limits (hf, hs, knee) [rad].
+        arcs: the planar workspace's boundary.
+    """
+
+    l1: float
+    l2: float
+    sum_sq: float
+    inv_2l1l2: float
+    hf_mid: float
+    cos_hf_mid: float
+    sin_hf_mid: float
+    hf_half: float
+    lower: FloatArray
+    upper: FloatArray
+    arcs: WorkspaceArcs
+
 
 
 def _positive_length(value: Any, name: str) -> float:
@@ -115,31 +161,31 @@ def _as_batch(value: ArrayLike, name: str) -> tuple[FloatArray, float]:
 
 
 @kernel
-def _planar(a: float, b: float, d2: float, l1: float, l2: float, sum_sq: float,
-            inv_2l1l2: float) -> tuple[float, float]:  # pragma: no cover - compiled
-    """(hs, knee) of one planar target; see ``LegKinematics._planar_ik``."""
-    cos_k = (d2 - sum_sq) * inv_2l1l2
-    c = clip(cos_k, -1.0, 1.0)
-    knee = math.acos(c) + (c - cos_k)
-    big_a = l1 + l2 * c
-    big_b = l2 * math.sqrt(1.0 - c * c)
+def _planar(a: float, b: float, d2: float, c: LegConstants
+            ) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(hs, knee) of one planar target; see ``LegKinematics.planar_ik``."""
+    cos_k = (d2 - c.sum_sq) * c.inv_2l1l2
+    ck = clip(cos_k, -1.0, 1.0)
+    knee = math.acos(ck) + (ck - cos_k)
+    big_a = c.l1 + c.l2 * ck
+    big_b = c.l2 * math.sqrt(1.0 - ck * ck)
     # (a + ib) = e^{i hs} (A + iB): one atan2 of (a + ib)(A - iB) gives hs in (-pi, pi].
     return math.atan2(b * big_a - a * big_b, a * big_a + b * big_b), knee
 
 
 @kernel
-def _planar_rows(a, b, d2, l1, l2, sum_sq, inv_2l1l2):  # pragma: no cover - compiled
+def _planar_rows(a, b, d2, c):  # pragma: no cover - compiled
     hs, knee = np.empty(a.shape[0]), np.empty(a.shape[0])
     for i in range(a.shape[0]):
-        hs[i], knee[i] = _planar(a[i], b[i], d2[i], l1, l2, sum_sq, inv_2l1l2)
+        hs[i], knee[i] = _planar(a[i], b[i], d2[i], c)
     return hs, knee
 
 
 @kernel
-def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, lower,
-                  upper):  # pragma: no cover - compiled
+def _inverse_rows(p, c):  # pragma: no cover - compiled
     """Clipped joints (m, 3) and reachability (m,) of targets p (m, 3), target by target."""
     m = p.shape[0]
+    hf_mid, lower, upper = c.hf_mid, c.lower, c.upper
     q, ok = np.empty((m, 3)), np.empty(m, np.bool_)
     raw = np.empty(3)
     for i in range(m):
@@ -147,7 +193,7 @@ def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
         if hf_mid == 0.0:
             u, v = -z, y
         else:
-            u, v = y * sin_hf_mid - z * cos_hf_mid, y * cos_hf_mid + z * sin_hf_mid
+            u, v = y * c.sin_hf_mid - z * c.cos_hf_mid, y * c.cos_hf_mid + z * c.sin_hf_mid
         # (u, v) is the target's (depth, lateral) pair seen from the hf range centre. Flipping
         # both keeps the plane angle within +-pi/2 of the centre, the only half that can hold
         # an in-range hf; the in-plane depth then changes sign (foot above the hip there).
@@ -156,7 +202,7 @@ def _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
         raw[0] = math.atan2(v * sgn, u * sgn)
         if hf_mid != 0.0:
             raw[0] += hf_mid
-        raw[1], raw[2] = _planar(r * sgn, -x, x * x + r * r, l1, l2, sum_sq, inv_2l1l2)
+        raw[1], raw[2] = _planar(r * sgn, -x, x * x + r * r, c)
         # Reachable iff the unclipped solution is in range; the deviation is summed over the
         # three joints in order.
         dev = 0.0
@@ -174,9 +220,7 @@ def _wrapped(angle: float) -> float:  # pragma: no cover - compiled
 
 
 @kernel
-def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, half, lower,
-                  upper, arc_ca, arc_cb, arc_r, arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs,
-                  arc_dk):  # pragma: no cover - compiled
+def _project_rows(p, c):  # pragma: no cover - compiled
     """The nearest reachable point of each target p (n, 3) [m]: in-range joints (n, 3) [rad]
     and whether the target itself was reachable (n,); see ``LegKinematics.inverse``.
 
@@ -192,6 +236,8 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
     the ten wins.
     """
     n = p.shape[0]
+    half, lower, upper, arcs = c.hf_half, c.lower, c.upper, c.arcs
+    cos_hf_mid, sin_hf_mid = c.cos_hf_mid, c.sin_hf_mid
     q, exact_any = np.empty((n, 3)), np.zeros(n, np.bool_)
     d_clip, hs_in, k_in = np.empty(2), np.empty(2), np.empty(2)
     d_arc = np.empty((2, 4))
@@ -204,9 +250,9 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
         for cand in range(2):
             d_cand = _wrapped(theta + (0.0 if cand == 0 else math.pi))
             d_clip[cand] = clip(d_cand, -half, half)
-            c = r * math.cos(d_clip[cand] - theta)
-            d2 = c * c + b * b
-            hs_in[cand], k_in[cand] = _planar(c, b, d2, l1, l2, sum_sq, inv_2l1l2)
+            w = r * math.cos(d_clip[cand] - theta)
+            d2 = w * w + b * b
+            hs_in[cand], k_in[cand] = _planar(w, b, d2, c)
             ok_in = (hs_in[cand] >= lower[1] - _ANGLE_TOL and hs_in[cand] <= upper[1] + _ANGLE_TOL
                      and k_in[cand] >= lower[2] - _ANGLE_TOL
                      and k_in[cand] <= upper[2] + _ANGLE_TOL)
@@ -216,41 +262,36 @@ def _project_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, 
             if cand == 0 or cost < best_cost:
                 best_cost, best = cost, cand * 5
             for arc in range(4):
-                phi = math.atan2(b - arc_cb[arc], c - arc_ca[arc])
-                d = clip(_wrapped(phi - arc_mid[arc]), -arc_half[arc], arc_half[arc])
+                phi = math.atan2(b - arcs.cb[arc], w - arcs.ca[arc])
+                d = clip(_wrapped(phi - arcs.mid[arc]), -arcs.half[arc], arcs.half[arc])
                 d_arc[cand, arc] = d
-                ang = arc_mid[arc] + d
-                pa = arc_ca[arc] + arc_r[arc] * math.cos(ang)
-                pb = arc_cb[arc] + arc_r[arc] * math.sin(ang)
-                cost = pa * pa + pb * pb - 2.0 * (pa * c + pb * b)
+                ang = arcs.mid[arc] + d
+                pa = arcs.ca[arc] + arcs.r[arc] * math.cos(ang)
+                pb = arcs.cb[arc] + arcs.r[arc] * math.sin(ang)
+                cost = pa * pa + pb * pb - 2.0 * (pa * w + pb * b)
                 if cost < best_cost:
                     best_cost, best = cost, cand * 5 + 1 + arc
         cand, opt = best // 5, best % 5
         arc = max(opt - 1, 0)
-        q[i, 0] = d_clip[cand] + hf_mid
+        q[i, 0] = d_clip[cand] + c.hf_mid
         if opt == 0:
             q[i, 1], q[i, 2] = hs_in[cand], k_in[cand]
         else:
-            q[i, 1] = arc_hs0[arc] + d_arc[cand, arc] * arc_dhs[arc]
-            q[i, 2] = arc_k0[arc] + d_arc[cand, arc] * arc_dk[arc]
+            q[i, 1] = arcs.hs0[arc] + d_arc[cand, arc] * arcs.dhs[arc]
+            q[i, 2] = arcs.k0[arc] + d_arc[cand, arc] * arcs.dk[arc]
         for j in range(3):
             q[i, j] = clip(q[i, j], lower[j], upper[j])
     return q, exact_any
 
 
 @kernel
-def _solve_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, half, lower,
-                upper, arc_ca, arc_cb, arc_r, arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs,
-                arc_dk):  # pragma: no cover - compiled
-    """Joints (m, 3) and reachability (m,) of targets p (m, 3): ``_inverse_rows``, and the
-    targets it finds out of reach projected (``_project_rows``)."""
-    q, ok = _inverse_rows(p, l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid, sin_hf_mid, lower,
-                          upper)
+def _solve_rows(p, c):  # pragma: no cover - compiled
+    """Joints (m, 3) and reachability (m,) of targets p (m, 3) for the leg of constants c:
+    ``_inverse_rows``, and the targets it finds out of reach projected (``_project_rows``)."""
+    q, ok = _inverse_rows(p, c)
     bad = np.flatnonzero(~ok)
     if bad.size:
-        q_bad, ok_bad = _project_rows(p[bad], l1, l2, sum_sq, inv_2l1l2, hf_mid, cos_hf_mid,
-                                      sin_hf_mid, half, lower, upper, arc_ca, arc_cb, arc_r,
-                                      arc_mid, arc_half, arc_hs0, arc_k0, arc_dhs, arc_dk)
+        q_bad, ok_bad = _project_rows(p[bad], c)
         for row, i in enumerate(bad):
             q[i] = q_bad[row]
             ok[i] = ok_bad[row]
@@ -279,30 +320,11 @@ class LegKinematics:
     joint_lower: FloatArray = field(default_factory=lambda: DEFAULT_JOINT_LOWER.copy())
     joint_upper: FloatArray = field(default_factory=lambda: DEFAULT_JOINT_UPPER.copy())
 
-    # Constants derived in __post_init__ for the hot paths (plain floats combine fastest).
-    _l1: float = field(init=False, repr=False)
-    _l2: float = field(init=False, repr=False)
-    _sum_sq: float = field(init=False, repr=False)
-    _inv_2l1l2: float = field(init=False, repr=False)
-    _cos_klo: float = field(init=False, repr=False)
-    _cos_khi: float = field(init=False, repr=False)
-    _hs_lo: float = field(init=False, repr=False)
-    _hs_hi: float = field(init=False, repr=False)
-    _hf_mid: float = field(init=False, repr=False)
-    _hf_half: float = field(init=False, repr=False)
-    _cos_hf_mid: float = field(init=False, repr=False)
-    _sin_hf_mid: float = field(init=False, repr=False)
+    constants: LegConstants = field(init=False, repr=False)
+    """The derived constants the IK kernels take (see :class:`LegConstants`)."""
+    # Derived in __post_init__ for forward and jacobian (plain arrays combine fastest).
     _links: FloatArray = field(init=False, repr=False)
     _neg_links: FloatArray = field(init=False, repr=False)
-    _arc_ca: FloatArray = field(init=False, repr=False)
-    _arc_cb: FloatArray = field(init=False, repr=False)
-    _arc_r: FloatArray = field(init=False, repr=False)
-    _arc_mid: FloatArray = field(init=False, repr=False)
-    _arc_half: FloatArray = field(init=False, repr=False)
-    _arc_hs0: FloatArray = field(init=False, repr=False)
-    _arc_k0: FloatArray = field(init=False, repr=False)
-    _arc_dhs: FloatArray = field(init=False, repr=False)
-    _arc_dk: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         l1 = _positive_length(self.thigh_length, "thigh_length")
@@ -338,28 +360,11 @@ class LegKinematics:
         hf_mid = 0.5 * (lo[0] + hi[0])
         hs_mid = 0.5 * (lo[1] + hi[1])
         k_mid = 0.5 * (lo[2] + hi[2])
-        consts: dict[str, Any] = {
-            "_l1": l1,
-            "_l2": l2,
-            "_sum_sq": l1 * l1 + l2 * l2,
-            "_inv_2l1l2": 1.0 / (2.0 * l1 * l2),
-            "_cos_klo": math.cos(lo[2]),
-            "_cos_khi": math.cos(hi[2]),
-            "_hs_lo": float(lo[1]),
-            "_hs_hi": float(hi[1]),
-            "_hf_mid": float(hf_mid),
-            "_hf_half": float(0.5 * (hi[0] - lo[0])),
-            "_cos_hf_mid": math.cos(hf_mid),
-            "_sin_hf_mid": math.sin(hf_mid),
-            "_links": _readonly([l1, l2]),
-            "_neg_links": _readonly([-l1, -l2]),
-        }
         # The planar workspace (see inverse) is bounded by four circular arcs, the images of the
         # edges of the (hs, knee) box. In planar coordinates (a, b) = (depth, -x):
         #   knee fixed at k:  centre 0, radius |l1 + l2 e^{ik}|, angle hs + arg(l1 + l2 e^{ik})
         #   hs fixed at h:    centre l1 e^{ih}, radius l2, angle h + knee
-        # so along every arc the free joint equals (arc angle - constant). Each arc is stored
-        # as centre, radius, mid angle, half width, joints at mid angle and which joint is free.
+        # so along every arc the free joint equals (arc angle - constant).
         arcs = []
         for k in (lo[2], hi[2]):
             d = math.hypot(l1 + l2 * math.cos(k), l2 * math.sin(k))
@@ -380,11 +385,14 @@ class LegKinematics:
                 )
             )
         table = np.array(arcs, dtype=np.float64).T
-        names = ("ca", "cb", "r", "mid", "half", "hs0", "k0", "dhs", "dk")
-        for name, row in zip(names, table, strict=True):
-            consts[f"_arc_{name}"] = _readonly(row)
-        for name, value in consts.items():
-            object.__setattr__(self, name, value)
+        constants = LegConstants(
+            l1=l1, l2=l2, sum_sq=l1 * l1 + l2 * l2, inv_2l1l2=1.0 / (2.0 * l1 * l2),
+            hf_mid=float(hf_mid), cos_hf_mid=math.cos(hf_mid), sin_hf_mid=math.sin(hf_mid),
+            hf_half=float(0.5 * (hi[0] - lo[0])), lower=lo, upper=hi,
+            arcs=WorkspaceArcs(*(_readonly(row) for row in table)))
+        object.__setattr__(self, "constants", constants)
+        object.__setattr__(self, "_links", _readonly([l1, l2]))
+        object.__setattr__(self, "_neg_links", _readonly([-l1, -l2]))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, LegKinematics):
@@ -411,12 +419,12 @@ class LegKinematics:
     @property
     def max_reach(self) -> float:
         """Largest hip-to-foot distance, m (knee at its lower limit)."""
-        return float(self._arc_r[0])
+        return float(self.constants.arcs.r[0])
 
     @property
     def min_reach(self) -> float:
         """Smallest hip-to-foot distance, m (knee at its upper limit)."""
-        return float(self._arc_r[1])
+        return float(self.constants.arcs.r[1])
 
     def in_range(self, q: ArrayLike, tol: float = 0.0) -> BoolArray:
         """Whether joint angles q (..., 3) in rad lie within the ranges (widened by tol rad)."""
@@ -480,8 +488,8 @@ class LegKinematics:
         qa, _ = _as_batch(q, "q")
         sn, cs, x, w = self._leg_plane(qa)
         sf, cf = sn[..., 0], cs[..., 0]
-        l2s = self._l2 * sn[..., 2]
-        l2c = self._l2 * cs[..., 2]
+        l2s = self.constants.l2 * sn[..., 2]
+        l2c = self.constants.l2 * cs[..., 2]
         # p = (x, w sf, -w cf) with dx/dhs = -w, dw/dhs = x, dx/dk = -l2 c, dw/dk = -l2 s.
         jac = np.empty((*qa.shape, 3), dtype=np.float64)
         jac[..., 0, 0] = 0.0
@@ -497,7 +505,7 @@ class LegKinematics:
 
     # ------------------------------------------------------------------ inverse kinematics
 
-    def _planar_ik(
+    def planar_ik(
         self, a: FloatArray, b: FloatArray, d2: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """Knee-positive 2-link IK for planar targets (a, b) = (depth, -x), m; d2 = a^2 + b^2.
@@ -508,8 +516,7 @@ class LegKinematics:
         the in-domain part of that knee.
         """
         a, b, d2 = np.broadcast_arrays(a, b, d2)
-        hs, knee = _planar_rows(a.ravel(), b.ravel(), d2.ravel(), self._l1, self._l2,
-                                self._sum_sq, self._inv_2l1l2)
+        hs, knee = _planar_rows(a.ravel(), b.ravel(), d2.ravel(), self.constants)
         return hs.reshape(a.shape), knee.reshape(a.shape)
 
     def inverse(self, p: ArrayLike) -> tuple[FloatArray, BoolArray]:
@@ -552,11 +559,7 @@ class LegKinematics:
     def inverse_trusted(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
         """``inverse`` of trusted targets, unchecked: finite float, (..., 3), no coordinate
         beyond 1e100 m (``inverse`` checks and scales)."""
-        q, ok = _solve_rows(pa.reshape(-1, 3), self._l1, self._l2, self._sum_sq,
-                            self._inv_2l1l2, self._hf_mid, self._cos_hf_mid, self._sin_hf_mid,
-                            self._hf_half, self.joint_lower, self.joint_upper, self._arc_ca,
-                            self._arc_cb, self._arc_r, self._arc_mid, self._arc_half,
-                            self._arc_hs0, self._arc_k0, self._arc_dhs, self._arc_dk)
+        q, ok = _solve_rows(pa.reshape(-1, 3), self.constants)
         return q.reshape(pa.shape), ok.reshape(pa.shape[:-1])
 
     def neutral(self, height: ArrayLike) -> FloatArray:

@@ -15,7 +15,7 @@ broadcast against the joint arrays, so a ``(3,)`` range serves all legs (of a le
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -189,6 +189,16 @@ def rate_limit(
     return np.minimum(np.maximum(target, prev - step), prev + step)
 
 
+class JointBounds(NamedTuple):
+    """A :class:`RateLimiter`'s per-value bounds, broadcast to the joint shape of its reset:
+    the largest change per call ``step`` (max_rate * dt) and the ranges ``lower`` and
+    ``upper``, rad, each a C-contiguous array."""
+
+    step: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+
+
 class RateLimiter:
     """Stateful joint-command rate limiter followed by saturation, as in the firmware.
 
@@ -224,9 +234,8 @@ class RateLimiter:
         self._max_rate = _positive_rates(max_rate)
         self._lower, self._upper = _range_arrays(lower, upper)
         self._prev: FloatArray | None = None
-        self._step: FloatArray | None = None
-        self._lo_b: FloatArray | None = None
-        self._hi_b: FloatArray | None = None
+        self._bounds: JointBounds | None = None
+        self._flat: JointBounds | None = None  # the same arrays raveled, for the kernel
         if q0 is not None:
             self.reset(q0)
 
@@ -253,7 +262,13 @@ class RateLimiter:
     @property
     def max_step(self) -> FloatArray:
         """Largest change per call, rad: ``max_rate * dt`` (broadcast once reset)."""
-        return self._max_rate * self._dt if self._step is None else self._step.copy()
+        return self._max_rate * self._dt if self._bounds is None else self._bounds.step.copy()
+
+    @property
+    def bounds(self) -> JointBounds | None:
+        """The step and ranges broadcast to the joint shape (read-only), or None before the
+        first reset."""
+        return self._bounds
 
     @property
     def last_command(self) -> FloatArray | None:
@@ -277,7 +292,7 @@ class RateLimiter:
                 limits, rates or the earlier reset; mask of the wrong shape or type.
         """
         if mask is not None:
-            if self._prev is None or self._lo_b is None or self._hi_b is None:
+            if self._prev is None or self._bounds is None:
                 raise ValueError("reset with a mask needs an earlier reset(q0) of the batch")
             rows = _row_mask(mask, self._prev.shape[0] if self._prev.ndim else -1)
             try:
@@ -290,21 +305,24 @@ class RateLimiter:
                     f"got {start.shape}"
                 )
             picked = _finite_array(start[rows], "q0")
-            self._prev[rows] = np.minimum(np.maximum(picked, self._lo_b[rows]), self._hi_b[rows])
+            self._prev[rows] = np.minimum(np.maximum(picked, self._bounds.lower[rows]),
+                                          self._bounds.upper[rows])
             return self._prev.copy()
         start = _finite_array(q0, "q0")
         shape = start.shape
         lo = _broadcast_to_joints(self._lower, shape, "lower")
         hi = _broadcast_to_joints(self._upper, shape, "upper")
         step = _broadcast_to_joints(self._max_rate * self._dt, shape, "max_rate")
-        # Contiguous per-joint copies make the per-tick clip a pair of plain ufunc calls.
-        self._lo_b = np.ascontiguousarray(lo)
-        self._hi_b = np.ascontiguousarray(hi)
-        self._step = np.ascontiguousarray(step)
-        self._prev = np.minimum(np.maximum(start, self._lo_b), self._hi_b)
+        # Contiguous, so that the kernel reads them raveled without a copy.
+        bounds = JointBounds(*(np.ascontiguousarray(a) for a in (step, lo, hi)))
+        for array in bounds:
+            array.flags.writeable = False
+        self._bounds = bounds
+        self._flat = JointBounds(*(a.ravel() for a in bounds))
+        self._prev = np.minimum(np.maximum(start, bounds.lower), bounds.upper)
         return self._prev.copy()
 
-    def _restart(self, rows: BoolArray, command: FloatArray) -> FloatArray:
+    def restart(self, rows: BoolArray, command: FloatArray) -> FloatArray:
         """``reset(q0, rows)`` for a trusted q0 already inside the ranges: ``command`` (the
         joint shape of one robot) in the rows where ``rows`` (N,) is True. Returns a copy."""
         self._prev = np.where(rows.reshape((-1,) + (1,) * (self._prev.ndim - 1)), command,
@@ -324,7 +342,7 @@ class RateLimiter:
             RuntimeError: called before :meth:`reset`.
             ValueError: q_target not finite or of the wrong shape.
         """
-        if self._prev is None or self._step is None or self._lo_b is None or self._hi_b is None:
+        if self._prev is None or self._flat is None:
             raise RuntimeError("RateLimiter needs reset(q0) (or q0=...) before the first call")
         target = _finite_array(q_target, "q_target")
         if target.shape != self._prev.shape:
@@ -336,15 +354,17 @@ class RateLimiter:
     def limit_trusted(self, q_target: FloatArray) -> FloatArray:
         """The limit of a trusted target, unchecked: finite, of the joint shape, after a
         reset (``__call__`` checks all three)."""
-        cmd = _limit_values(q_target.ravel(), self._prev.ravel(), self._step.ravel(),
-                            self._lo_b.ravel(), self._hi_b.ravel()).reshape(self._prev.shape)
+        cmd = _limit_values(q_target.ravel(), self._prev.ravel(), self._flat).reshape(
+            self._prev.shape)
         self._prev = cmd
         return cmd.copy()
 
 
 @kernel
-def _limit_values(target, prev, step, lower, upper):  # pragma: no cover - compiled
-    """Each value moved at most ``step`` from ``prev`` towards ``target``, then saturated."""
+def _limit_values(target, prev, bounds):  # pragma: no cover - compiled
+    """Each value moved at most ``bounds.step`` from ``prev`` towards ``target``, then
+    saturated to [bounds.lower, bounds.upper]."""
+    step, lower, upper = bounds.step, bounds.lower, bounds.upper
     cmd = np.empty(target.shape[0])
     for i in range(target.shape[0]):
         c = clip(target[i], prev[i] - step[i], prev[i] + step[i])

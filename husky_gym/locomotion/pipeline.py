@@ -11,7 +11,7 @@ bits a batch of one fed its inputs gets.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -62,12 +62,35 @@ def _smoothstep(x: float) -> float:  # pragma: no cover - compiled
     return math.pow(x, 3.0) * (10.0 - 15.0 * x + 6.0 * x * x)
 
 
+class PlacementConstants(NamedTuple):
+    """What :class:`PathPlacement`'s kernel and its reference form read of it, fixed at
+    construction.
+
+    Attributes:
+        smoothing: weight of a tick's heading in the filtered heading (control_dt / period).
+        lift_phase: (4,) gait phase at which each foot lifts off.
+        swing_width: fraction of the cycle a foot swings (1 - duty).
+        gain: lateral gain; heading_x: (4,) heading_gain x landing_x [m].
+        depth_m: the legs' depth below the hips [m]; landing_x: (4,) forward distance of each
+            foot from the trunk at touch-down [m].
+    """
+
+    smoothing: float
+    lift_phase: FloatArray
+    swing_width: float
+    gain: float
+    heading_x: FloatArray
+    depth_m: float
+    landing_x: FloatArray
+
+
 @kernel
-def _placement_rows(heading, heading_rad, smoothing, stance, was_stance, offset, lift_offset,
-                    phase, block, s, lift_phase, swing_width, gain, heading_x, lateral, capture,
-                    reach, roll, depth, landing_x):  # pragma: no cover - compiled
+def _placement_rows(heading, heading_rad, stance, was_stance, offset, lift_offset, phase, block,
+                    s, lateral, capture, reach, roll, c):  # pragma: no cover - compiled
     """``PathPlacement.update`` robot by robot: the new heading filter, lift-off offsets and
     offsets (new arrays). ``capture`` and ``reach`` (with ``roll``) are empty when not used."""
+    smoothing, lift_phase, swing_width, gain = c.smoothing, c.lift_phase, c.swing_width, c.gain
+    heading_x, depth, landing_x = c.heading_x, c.depth_m, c.landing_x
     n, legs = offset.shape
     heading_out = np.empty(n)
     lift_out, offset_out = np.empty((n, legs)), np.empty((n, legs))
@@ -149,8 +172,9 @@ class PathPlacement:
         self.landing_x = self.hip_x + table.step_length_m * table.duty / 2.0
         self._heading_x = self.heading_gain * self.landing_x  # (4,) [m]
         self.depth_m = float(depth_m)
-        self._lift_phase = np.asarray(self.table.phase, dtype=np.float64)
-        self._swing_width = 1.0 - self.table.duty
+        self.constants = PlacementConstants(
+            self._smoothing, np.asarray(self.table.phase, dtype=np.float64),
+            1.0 - self.table.duty, self.gain, self._heading_x, self.depth_m, self.landing_x)
         self.heading = np.zeros(self.n)
         self.heading_set = np.zeros(self.n, dtype=bool)
         self.offset = np.zeros((self.n, 4))
@@ -184,11 +208,10 @@ class PathPlacement:
         timing_stance = timing.stance
         none = np.empty(0)
         self.heading, self.lift_offset, self.offset = _placement_rows(
-            self.heading, heading_rad, self._smoothing, timing_stance, self.was_stance,
-            self.offset, self.lift_offset, timing.phase, timing.block, timing.s,
-            self._lift_phase, self._swing_width, self.gain, self._heading_x, lateral_offset_m,
+            self.heading, heading_rad, timing_stance, self.was_stance, self.offset,
+            self.lift_offset, timing.phase, timing.block, timing.s, lateral_offset_m,
             none if capture_m is None else capture_m, none if reach_m is None else reach_m,
-            none if roll_rad is None else roll_rad, self.depth_m, self.landing_x)
+            none if roll_rad is None else roll_rad, self.constants)
         self.was_stance = timing_stance.copy()
         return self.offset.copy()
 
@@ -253,7 +276,7 @@ class LegPipeline:
         if self.placement is not None:
             self.placement.reset(mask)
         self.foot_targets = _with_rows(self.foot_targets, rows, self._rest_targets)
-        self.command = self.limiter._restart(rows, self._rest_command).reshape(self.n, 12)
+        self.command = self.limiter.restart(rows, self._rest_command).reshape(self.n, 12)
         self.reachable = self.reachable | rows[:, None]
         return self.command.copy()
 

@@ -95,6 +95,72 @@ class GaitTiming(NamedTuple):
     done: Any
 
 
+class ScheduleClock(NamedTuple):
+    """Where each time falls in a schedule: what ``GaitScheduler``'s lookup kernel and its
+    reference form (``locomotion.reference.locate``) read, fixed at construction.
+
+    Attributes:
+        half_s: duration of each half step [s]; period_s: one pass of the sequence [s].
+        repeats: passes of the sequence; blocks: blocks per pass (k).
+        walk_s: repeats * period_s [s].
+        part_starts: (3,) first times [s] of the gait, the end half step and done, as the
+            floating-point tests of the timeline decide them.
+        later_block_starts: (k - 1,) starts of blocks 1 .. k-1 within a pass [s].
+        block_starts, durations: (k,) start within a pass and duration of each block [s].
+        part_piece, part_segment: (4,) piece and segment of each part (start, gait, end,
+            done); the gait's entries are placeholders, filled per robot.
+        width: coefficients per polynomial (the powers s^0 .. s^(width-1)).
+    """
+
+    half_s: float
+    period_s: float
+    repeats: int
+    blocks: int
+    walk_s: float
+    part_starts: FloatArray
+    later_block_starts: FloatArray
+    block_starts: FloatArray
+    durations: FloatArray
+    part_piece: IntArray
+    part_segment: IntArray
+    width: int
+
+
+class ScheduleTables(NamedTuple):
+    """Per piece (0 start half step, 1..k the blocks, k+1 end half step, k+2 done) the
+    power-basis coefficients of the twelve foot coordinates (legs FR, FL, BR, BL; x, y, z in hip
+    frames) and the feet's stance flags; read-only.
+
+    Attributes:
+        position: (k + 3, 12, width) [m]; velocity: (k + 3, 12, width) [m/s];
+        contact: (k + 3, 4) bool.
+    """
+
+    position: FloatArray
+    velocity: FloatArray
+    contact: BoolArray
+
+
+class CentreLine(NamedTuple):
+    """The blend of an ``on_centre_line`` gait's feet from their rest y onto the centre line
+    and back (see the module docstring).
+
+    Attributes:
+        shift: (4,) rest y minus centre-line y per foot [m].
+        windows: (4, 4) per foot the start and end of its first swing, then of its last [s].
+        on_line_starts: (2,) the first time every foot is on the line and the first time
+            after that one is not [s] (a search finds index 1 between them).
+        ramp_start, ramp_length: (8,) start and length [s] of each foot's ramp onto the line
+            (feet 0..3), then of its ramp back (4..7).
+    """
+
+    shift: FloatArray
+    windows: FloatArray
+    on_line_starts: FloatArray
+    ramp_start: FloatArray
+    ramp_length: FloatArray
+
+
 def _as_neutral(neutral_m: ArrayLike) -> FloatArray:
     arr = np.array(neutral_m, dtype=np.float64)
     if arr.shape != (N_LEGS, 3):
@@ -181,10 +247,13 @@ def _half_step_points(
 
 
 @kernel
-def _locate_rows(t, half, period, repeats, k, walk_s, part_starts, later_block_starts,
-                 block_starts, durations, part_piece, part_segment,
-                 width):  # pragma: no cover - compiled
-    """``GaitScheduler._locate`` robot by robot."""
+def _locate_rows(t, clock):  # pragma: no cover - compiled
+    """``GaitScheduler.locate`` robot by robot."""
+    half, period, repeats, k, walk_s = (clock.half_s, clock.period_s, clock.repeats,
+                                        clock.blocks, clock.walk_s)
+    part_starts, later_block_starts = clock.part_starts, clock.later_block_starts
+    block_starts, durations = clock.block_starts, clock.durations
+    part_piece, part_segment, width = clock.part_piece, clock.part_segment, clock.width
     n = t.shape[0]
     piece, segment = np.empty(n, np.intp), np.empty(n, np.intp)
     block, s, phase = np.empty(n, np.intp), np.empty(n), np.empty(n)
@@ -213,11 +282,13 @@ def _locate_rows(t, half, period, repeats, k, walk_s, part_starts, later_block_s
 
 
 @kernel
-def _shift_off_line(targets, t, done, on_line_starts, ramp_start, ramp_length,
-                    line_shift):  # pragma: no cover - compiled
+def _shift_off_line(targets, t, done, line):  # pragma: no cover - compiled
     """Add to the targets' y (N, legs, 3) the rest-y shift of the robots whose feet are not all
-    on the centre line at t (and not done): ``line_shift`` times the weight 1 - (ramp onto the
+    on the centre line at t (and not done): ``line.shift`` times the weight 1 - (ramp onto the
     line) + (ramp off it), each ramp the quintic of ``_line_blend`` (libm's x^3)."""
+    on_line_starts, ramp_start, ramp_length = line.on_line_starts, line.ramp_start, \
+        line.ramp_length
+    line_shift = line.shift
     legs = line_shift.shape[0]
     for i in range(t.shape[0]):
         if np.searchsorted(on_line_starts, t[i], side="right") == 1 or done[i]:
@@ -456,6 +527,17 @@ class GaitScheduler:
             w = self._line_windows
             self._ramp_start = np.concatenate([w[:, 0], w[:, 2]])
             self._ramp_length = np.concatenate([w[:, 1] - w[:, 0], w[:, 3] - w[:, 2]])
+        self._centre_line = None if self._line_shift is None else CentreLine(
+            self._line_shift, self._line_windows, self._on_line_starts, self._ramp_start,
+            self._ramp_length)
+        self._clock = ScheduleClock(
+            self._half, self._period, self._repeats, self._k, self._walk_s, self._part_starts,
+            self._later_block_starts, self._block_starts, self._durations, self._part_piece,
+            self._part_segment, self._width)
+        self._tables = ScheduleTables(self._pos, self._vel, self._contact)
+        for array in (*self._clock[5:11], *(() if self._centre_line is None
+                                            else self._centre_line)):
+            array.flags.writeable = False
 
     def _first_and_last_swings(self) -> FloatArray:
         """(4, 4) per foot: start and end of its first swing, start and end of its last [s]."""
@@ -510,6 +592,21 @@ class GaitScheduler:
     def table(self) -> GaitTable | None:
         """The gait table, or None when built from an explicit sequence."""
         return self._table
+
+    @property
+    def clock(self) -> ScheduleClock:
+        """The timeline's constants the lookup reads (see :class:`ScheduleClock`)."""
+        return self._clock
+
+    @property
+    def tables(self) -> ScheduleTables:
+        """The coefficient and stance tables per piece (see :class:`ScheduleTables`)."""
+        return self._tables
+
+    @property
+    def centre_line(self) -> CentreLine | None:
+        """The centre-line blend of an ``on_centre_line`` gait, or None."""
+        return self._centre_line
 
     @property
     def sequence(self) -> GaitSequence:
@@ -582,15 +679,13 @@ class GaitScheduler:
             raise ValueError("t must be finite times >= 0 s (got NaN, inf or a negative time)")
         return arr, False
 
-    def _locate(self, t: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray,
-                                              FloatArray, FloatArray]:
-        """(piece, segment, block, s, phase, powers) at times t (N,) >= 0 [s]: piece indexes
-        the coefficient tables, block is -1 in the half steps, phase is in [0, 1) and powers
-        (N, width) are s^0 .. s^(width-1). The arithmetic per robot is that of a scalar
+    def locate(self, t: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray,
+                                             FloatArray, FloatArray]:
+        """(piece, segment, block, s, phase, powers) at trusted times t (N,) >= 0 [s]: piece
+        indexes the coefficient tables, block is -1 in the half steps, phase is in [0, 1) and
+        powers (N, width) are s^0 .. s^(width-1). The arithmetic per robot is that of a scalar
         schedule (time within the pass, then within the block)."""
-        return _locate_rows(t, self._half, self._period, self._repeats, self._k, self._walk_s,
-                            self._part_starts, self._later_block_starts, self._block_starts,
-                            self._durations, self._part_piece, self._part_segment, self._width)
+        return _locate_rows(t, self._clock)
 
     @staticmethod
     def _polynomial(table: FloatArray, piece: IntArray, pw: FloatArray) -> FloatArray:
@@ -604,12 +699,11 @@ class GaitScheduler:
     def targets_trusted(self, t: FloatArray) -> tuple[FloatArray, GaitTiming]:
         """Targets (N, 4, 3) [m] and timing of (N,) arrays at trusted times t, unchecked: a
         finite (N,) float array >= 0, s (``targets_at`` checks them)."""
-        piece, segment, block, s, phase, powers = self._locate(t)
+        piece, segment, block, s, phase, powers = self.locate(t)
         targets = self._polynomial(self._pos, piece, powers)
         done = piece == self._k + 2
         if self._line_shift is not None:
-            _shift_off_line(targets, t, done, self._on_line_starts, self._ramp_start,
-                            self._ramp_length, self._line_shift)
+            _shift_off_line(targets, t, done, self._centre_line)
         stance = self._contact.take(piece, axis=0)
         stance.flags.writeable = False
         return targets, GaitTiming(t.copy(), segment, block, s, phase, stance, done)
@@ -635,7 +729,7 @@ class GaitScheduler:
         (4, 3) for a number t, (N, 4, 3) for an (N,) array of times.
         """
         times, single = self._times(t)
-        piece, *_, powers = self._locate(times)
+        piece, *_, powers = self.locate(times)
         velocities = self._polynomial(self._vel, piece, powers)
         if self._line_shift is not None:
             off = self._off_line(times, piece == self._k + 2)
