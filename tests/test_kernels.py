@@ -31,7 +31,9 @@ from husky_gym.locomotion import reference as loco_ref
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.pipeline import LegPipeline, leg_kinematics
-from husky_gym.robot.params import RobotParams, ThrusterParams
+from husky_gym.robot.model import build_model
+from husky_gym.robot.params import FootParams, RobotParams, SceneParams, ThrusterParams
+from husky_gym.sim import HuskySim
 from husky_gym.sim import reference as sim_ref
 from husky_gym.sim.adapter import rpy_rows
 
@@ -136,6 +138,29 @@ def test_quaternion_angles() -> None:
     quat[:5] = [0.5, 0.5, 0.5, -0.5]  # pitch at the asin clamp
     quat[5] = np.nan
     _close(rpy_rows(quat), sim_ref.rpy_rows(quat))
+
+
+@pytest.mark.parametrize("feet,scene", [("point", "flat"), ("cross", "beam")])
+def test_contact_scan(feet: str, scene: str) -> None:
+    """The adapter's loop over the contacts against the whole-array sums, while random targets,
+    thrust and pushes now and then knock the robot over (so the trunk touches the scene)."""
+    sim = HuskySim(build_model(RobotParams(foot=FootParams(kind=feet)), SceneParams(name=scene)))
+    sim.reset()
+    rng = np.random.default_rng(6)
+    touched = False
+    for k in range(600):
+        sim.set_joint_targets(sim.joint_positions() + rng.normal(0, 0.3, 12))
+        sim.set_thrust(rng.uniform(0, 12, 4))
+        if k % 150 == 100:
+            sim.data.qvel[:6] += rng.normal(0, 2.0, 6)
+        sim.step(5)
+        normal, tangential, touches = sim.scan_contacts()
+        ref = sim_ref.contact_sums(sim.data, sim.geoms, sim.model.ngeom)
+        _bits(normal, ref[0])
+        _bits(tangential, ref[1])
+        assert touches == ref[2] == sim.trunk_touches_scene()
+        touched |= touches
+    assert touched
 
 
 def test_action_clip_and_push_forces() -> None:

@@ -10,6 +10,7 @@ per leg.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -51,6 +52,44 @@ def rpy_rows(quat):  # pragma: no cover - compiled
     return rpy
 
 
+class SimIndices(NamedTuple):
+    """Where the robot's parts sit in its model, looked up by name once.
+
+    Attributes:
+        root_qpos, root_dof: first qpos and dof address of the free root joint.
+        joint_qpos, joint_dof: (12,) qpos and dof addresses of the leg joints (``names.JOINTS``).
+        servos, thrusters: (12,) and (4,) actuator ids (``names.SERVOS``, ``names.THRUSTERS``).
+        thruster_sites, foot_sites: (4,) site ids, legs FR, FL, BR, BL.
+        bad_warnings: ids of the MuJoCo warnings that mean the state diverged.
+    """
+
+    root_qpos: int
+    root_dof: int
+    joint_qpos: np.ndarray
+    joint_dof: np.ndarray
+    servos: np.ndarray
+    thrusters: np.ndarray
+    thruster_sites: np.ndarray
+    foot_sites: np.ndarray
+    bad_warnings: tuple[int, ...]
+
+
+class ContactGeoms(NamedTuple):
+    """The geoms the contact scan sorts contacts by (``HuskySim.contact_sums``).
+
+    Attributes:
+        foot_of_geom: (ngeom,) the leg (0..3) each geom is a foot of, -1 for none.
+        robot_geom: (ngeom,) bool, the geom belongs to the robot (not the world body's scene).
+        trunk_geom: (ngeom,) bool, the geom is on the trunk or the propulsion unit.
+        leg_foot_geoms: per leg, its foot geoms in ``names.FOOT_GEOM_SUFFIXES`` order.
+    """
+
+    foot_of_geom: np.ndarray
+    robot_geom: np.ndarray
+    trunk_geom: np.ndarray
+    leg_foot_geoms: tuple[tuple[int, ...], ...]
+
+
 class HuskySim:
     """Named access to one Husky model and its data."""
 
@@ -63,41 +102,45 @@ class HuskySim:
         obj = mujoco.mjtObj
         self.trunk_id = _id(model, obj.mjOBJ_BODY, names.TRUNK_BODY)
         root = _id(model, obj.mjOBJ_JOINT, names.ROOT_JOINT)
-        self._root_qpos = int(model.jnt_qposadr[root])
-        self._root_dof = int(model.jnt_dofadr[root])
+        root_qpos = int(model.jnt_qposadr[root])
+        root_dof = int(model.jnt_dofadr[root])
         joints = [_id(model, obj.mjOBJ_JOINT, n) for n in names.JOINTS]
-        self._joint_qpos = np.array([model.jnt_qposadr[j] for j in joints])
-        self._joint_dof = np.array([model.jnt_dofadr[j] for j in joints])
-        self._servos = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.SERVOS])
-        self._thrusters = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.THRUSTERS])
-        self._thruster_sites = np.array(
+        joint_qpos = np.array([model.jnt_qposadr[j] for j in joints])
+        joint_dof = np.array([model.jnt_dofadr[j] for j in joints])
+        servos = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.SERVOS])
+        thrusters = np.array([_id(model, obj.mjOBJ_ACTUATOR, n) for n in names.THRUSTERS])
+        thruster_sites = np.array(
             [_id(model, obj.mjOBJ_SITE, names.thruster_site(leg)) for leg in names.LEGS])
-        self._foot_sites = np.array(
+        foot_sites = np.array(
             [_id(model, obj.mjOBJ_SITE, names.foot_site(leg)) for leg in names.LEGS])
         self.imu_site = _id(model, obj.mjOBJ_SITE, names.IMU_SITE)
         # Which leg each geom is a foot of (-1 for none); cross feet have two geoms per leg.
-        self._foot_of_geom = np.full(model.ngeom, -1, dtype=int)
+        foot_of_geom = np.full(model.ngeom, -1, dtype=int)
         leg_geoms: list[tuple[int, ...]] = []
         for leg_index, leg in enumerate(names.LEGS):
-            ids = [mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.foot_geom(leg) + suffix)
-                   for suffix in names.FOOT_GEOM_SUFFIXES]
-            leg_geoms.append(tuple(g for g in ids if g >= 0))
-            self._foot_of_geom[list(leg_geoms[-1])] = leg_index
-        self._leg_foot_geoms = tuple(leg_geoms)  # each leg's foot geoms, in suffix order
-        self._robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
+            found = [mujoco.mj_name2id(model, obj.mjOBJ_GEOM, names.foot_geom(leg) + suffix)
+                     for suffix in names.FOOT_GEOM_SUFFIXES]
+            leg_geoms.append(tuple(g for g in found if g >= 0))
+            foot_of_geom[list(leg_geoms[-1])] = leg_index
+        leg_foot_geoms = tuple(leg_geoms)  # each leg's foot geoms, in suffix order
+        robot_geom = model.geom_bodyid != 0  # world-body geoms are the scene
         body_ids = {self.trunk_id, _id(model, obj.mjOBJ_BODY, names.PROPULSION_BODY)}
-        self._trunk_geom = np.isin(model.geom_bodyid, list(body_ids))
+        trunk_geom = np.isin(model.geom_bodyid, list(body_ids))
         # The contact scan runs every step over a handful of contacts: plain lists index faster
         # than numpy there.
-        self._geom_foot_list = self._foot_of_geom.tolist()
-        self._geom_robot_list = self._robot_geom.tolist()
-        self._geom_trunk_list = self._trunk_geom.tolist()
-        self._foot_site_list = self._foot_sites.tolist()
+        self._geom_foot_list = foot_of_geom.tolist()
+        self._geom_robot_list = robot_geom.tolist()
+        self._geom_trunk_list = trunk_geom.tolist()
+        self._foot_site_list = foot_sites.tolist()
         self._foot_vel = np.empty((len(names.LEGS), 6))
         w = mujoco.mjtWarning
-        self._bad_warnings = (int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL),
-                              int(w.mjWARN_BADQACC))
-        self.max_thrust_n = model.actuator_ctrlrange[self._thrusters, 1].copy()
+        bad_warnings = (int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL), int(w.mjWARN_BADQACC))
+        self.ids = SimIndices(root_qpos, root_dof, joint_qpos, joint_dof, servos, thrusters,
+                              thruster_sites, foot_sites, bad_warnings)
+        """The model's addresses and ids this adapter reads and writes by, looked up once."""
+        self.geoms = ContactGeoms(foot_of_geom, robot_geom, trunk_geom, leg_foot_geoms)
+        """Which geoms are feet, robot and trunk: what the contact scan sorts contacts by."""
+        self.max_thrust_n = model.actuator_ctrlrange[thrusters, 1].copy()
         self.joint_lower = model.jnt_range[joints, 0].copy()
         self.joint_upper = model.jnt_range[joints, 1].copy()
         self.total_mass_kg = float(model.body_subtreemass[self.trunk_id])
@@ -112,26 +155,26 @@ class HuskySim:
             "geom_friction": model.geom_friction[:, 0].copy(),
             "trunk_mass": float(model.body_mass[self.trunk_id]),
             "trunk_inertia": model.body_inertia[self.trunk_id].copy(),
-            "thrust_gain": model.actuator_gainprm[self._thrusters, 0].copy(),
-            "servo_kp": model.actuator_gainprm[self._servos, 0].copy(),
-            "servo_bias": model.actuator_biasprm[self._servos, :3].copy(),
+            "thrust_gain": model.actuator_gainprm[thrusters, 0].copy(),
+            "servo_kp": model.actuator_gainprm[servos, 0].copy(),
+            "servo_bias": model.actuator_biasprm[servos, :3].copy(),
         }
 
     # -- time and stepping
     @property
     def servo_actuators(self) -> np.ndarray:
         """(12,) actuator ids of the servos, joint order (names.SERVOS)."""
-        return self._servos
+        return self.ids.servos
 
     @property
     def thruster_actuators(self) -> np.ndarray:
         """(4,) actuator ids of the EDFs, order FR, FL, BR, BL."""
-        return self._thrusters
+        return self.ids.thrusters
 
     @property
     def leg_foot_geoms(self) -> tuple:
         """Each leg's foot geom ids (FR, FL, BR, BL), in suffix order."""
-        return self._leg_foot_geoms
+        return self.geoms.leg_foot_geoms
 
     @property
     def time(self) -> float:
@@ -169,7 +212,7 @@ class HuskySim:
         """True when the state is not finite or MuJoCo flagged an unstable step (it then resets
         the data itself, which would otherwise hide the blow-up)."""
         number = self.data.warning.number
-        if any(number[k] for k in self._bad_warnings):
+        if any(number[k] for k in self.ids.bad_warnings):
             return True
         return not self.state_is_finite()
 
@@ -181,11 +224,11 @@ class HuskySim:
     # -- trunk
     def trunk_position(self) -> np.ndarray:
         """Trunk frame origin in the world, m."""
-        return self.data.qpos[self._root_qpos:self._root_qpos + 3].copy()
+        return self.data.qpos[self.ids.root_qpos:self.ids.root_qpos + 3].copy()
 
     def trunk_quat(self) -> np.ndarray:
         """Trunk orientation (w, x, y, z), body to world."""
-        return self.data.qpos[self._root_qpos + 3:self._root_qpos + 7].copy()
+        return self.data.qpos[self.ids.root_qpos + 3:self.ids.root_qpos + 7].copy()
 
     def trunk_rotation(self) -> np.ndarray:
         """3x3 rotation, body to world."""
@@ -193,21 +236,21 @@ class HuskySim:
 
     def trunk_rpy(self) -> np.ndarray:
         """Roll, pitch, yaw of the trunk, rad."""
-        a = self._root_qpos
+        a = self.ids.root_qpos
         return quat_to_rpy(self.data.qpos[a + 3:a + 7])
 
     def trunk_linvel_world(self) -> np.ndarray:
         """Velocity of the trunk frame origin in the world frame, m/s."""
-        return self.data.qvel[self._root_dof:self._root_dof + 3].copy()
+        return self.data.qvel[self.ids.root_dof:self.ids.root_dof + 3].copy()
 
     def trunk_linvel_body(self) -> np.ndarray:
         """Velocity of the trunk frame origin expressed in the trunk frame, m/s."""
-        d, dof = self.data, self._root_dof
+        d, dof = self.data, self.ids.root_dof
         return d.xmat[self.trunk_id].reshape(3, 3).T @ d.qvel[dof:dof + 3]
 
     def trunk_angvel_body(self) -> np.ndarray:
         """Angular velocity in the trunk frame (what a gyro reads), rad/s."""
-        return self.data.qvel[self._root_dof + 3:self._root_dof + 6].copy()
+        return self.data.qvel[self.ids.root_dof + 3:self.ids.root_dof + 6].copy()
 
     def gravity_body(self) -> np.ndarray:
         """Unit gravity direction in the trunk frame."""
@@ -229,55 +272,55 @@ class HuskySim:
     # -- joints
     def joint_positions(self) -> np.ndarray:
         """12 joint angles, rad, leg-major (FR hf hs knee, FL ...)."""
-        return self.data.qpos[self._joint_qpos].copy()
+        return self.data.qpos[self.ids.joint_qpos].copy()
 
     def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self._joint_dof].copy()
+        return self.data.qvel[self.ids.joint_dof].copy()
 
     def joint_targets(self) -> np.ndarray:
-        return self.data.ctrl[self._servos].copy()
+        return self.data.ctrl[self.ids.servos].copy()
 
     def set_joint_targets(self, q: np.ndarray) -> None:
         """Servo position targets, rad; MuJoCo clamps them to the joint ranges."""
-        self.data.ctrl[self._servos] = q
+        self.data.ctrl[self.ids.servos] = q
 
     def set_joint_state(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
-        self.data.qpos[self._joint_qpos] = q
-        self.data.qvel[self._joint_dof] = 0.0 if qd is None else qd
+        self.data.qpos[self.ids.joint_qpos] = q
+        self.data.qvel[self.ids.joint_dof] = 0.0 if qd is None else qd
 
     def servo_torques(self) -> np.ndarray:
-        return self.data.actuator_force[self._servos].copy()
+        return self.data.actuator_force[self.ids.servos].copy()
 
     # -- thrusters
     def set_thrust(self, thrust_n: np.ndarray) -> None:
         """Commanded thrust per EDF (N, leg order), clipped to [0, max]; the lag acts on it."""
         # np.minimum/np.maximum: np.clip's result at a third of the call overhead.
-        self.data.ctrl[self._thrusters] = np.minimum(np.maximum(thrust_n, 0.0),
+        self.data.ctrl[self.ids.thrusters] = np.minimum(np.maximum(thrust_n, 0.0),
                                                      self.max_thrust_n)
 
     def thrust_command(self) -> np.ndarray:
-        return self.data.ctrl[self._thrusters].copy()
+        return self.data.ctrl[self.ids.thrusters].copy()
 
     def thrust(self) -> np.ndarray:
         """Thrust each EDF produces now (after the lag), N."""
-        return self.data.actuator_force[self._thrusters].copy()
+        return self.data.actuator_force[self.ids.thrusters].copy()
 
     def set_thrust_state(self, thrust_n: np.ndarray) -> None:
         """Set the lagged thrust itself (as if spooled up), N."""
-        adr = self.model.actuator_actadr[self._thrusters]
+        adr = self.model.actuator_actadr[self.ids.thrusters]
         self.data.act[adr] = thrust_n
 
     def thruster_positions_world(self) -> np.ndarray:
-        return self.data.site_xpos[self._thruster_sites].copy()
+        return self.data.site_xpos[self.ids.thruster_sites].copy()
 
     def thruster_axes_world(self) -> np.ndarray:
         """(4, 3) unit thrust directions in the world frame."""
-        return self.data.site_xmat[self._thruster_sites].reshape(-1, 3, 3)[:, :, 2].copy()
+        return self.data.site_xmat[self.ids.thruster_sites].reshape(-1, 3, 3)[:, :, 2].copy()
 
     # -- feet and contacts
     def foot_positions_world(self) -> np.ndarray:
         """(4, 3) foot centre points, m."""
-        return self.data.site_xpos[self._foot_sites].copy()
+        return self.data.site_xpos[self.ids.foot_sites].copy()
 
     def foot_velocities_world(self) -> np.ndarray:
         """(4, 3) foot centre velocities in the world frame, m/s."""
@@ -300,8 +343,8 @@ class HuskySim:
         if not ncon:
             return False
         geoms = self.data.contact.geom[:ncon]
-        trunk = self._trunk_geom[geoms].any(axis=1)
-        scene = ~self._robot_geom[geoms].all(axis=1)
+        trunk = self.geoms.trunk_geom[geoms].any(axis=1)
+        scene = ~self.geoms.robot_geom[geoms].all(axis=1)
         return bool((trunk & scene).any())
 
     def scan_contacts(self) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -354,7 +397,7 @@ class HuskySim:
                     acc[2] += ty
                     acc[3] += tz
         normal, tangential = [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]
-        for leg, geoms in enumerate(self._leg_foot_geoms):
+        for leg, geoms in enumerate(self.geoms.leg_foot_geoms):
             total = None
             for g in geoms:
                 acc = sums.get(g, [0.0, 0.0, 0.0, 0.0])
@@ -369,7 +412,7 @@ class HuskySim:
         ncon = self.data.ncon
         if not ncon:
             return 0
-        return int(self._robot_geom[self.data.contact.geom[:ncon]].all(axis=1).sum())
+        return int(self.geoms.robot_geom[self.data.contact.geom[:ncon]].all(axis=1).sum())
 
     # -- model parameters (domain randomisation)
     def set_friction_scale(self, scale: float) -> None:
@@ -406,21 +449,21 @@ class HuskySim:
 
     def set_thrust_gain(self, gain: float) -> None:
         """Produced thrust = gain x commanded thrust (an EDF weaker or stronger than rated)."""
-        self.model.actuator_gainprm[self._thrusters, 0] = self._nominal["thrust_gain"] * gain
+        self.model.actuator_gainprm[self.ids.thrusters, 0] = self._nominal["thrust_gain"] * gain
 
     def set_servo_gain_scale(self, scale: float) -> None:
         """Servo stiffness and damping = nominal x scale."""
-        self.model.actuator_gainprm[self._servos, 0] = self._nominal["servo_kp"] * scale
-        self.model.actuator_biasprm[self._servos, :3] = self._nominal["servo_bias"] * scale
+        self.model.actuator_gainprm[self.ids.servos, 0] = self._nominal["servo_kp"] * scale
+        self.model.actuator_biasprm[self.ids.servos, :3] = self._nominal["servo_bias"] * scale
 
     def set_thrust_time_constant(self, tau_s: float) -> None:
         """First-order lag of every EDF, s; 0 removes the lag (thrust follows in one step)."""
-        self.model.actuator_dynprm[self._thrusters, 0] = max(tau_s, 1e-9)
+        self.model.actuator_dynprm[self.ids.thrusters, 0] = max(tau_s, 1e-9)
 
     def friction_coefficient(self) -> float:
         """Sliding friction of the feet against the scene (MuJoCo uses the pair's maximum)."""
-        feet = self._foot_of_geom >= 0
-        scene = ~self._robot_geom
+        feet = self.geoms.foot_of_geom >= 0
+        scene = ~self.geoms.robot_geom
         return float(max(self.model.geom_friction[feet, 0].max(),
                          self.model.geom_friction[scene, 0].max()))
 

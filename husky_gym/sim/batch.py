@@ -292,21 +292,21 @@ class HuskySimBatch:
         nq, nv = model.nq, model.nv
         self._qpos_in_state, self._qvel_in_state = slice(1, 1 + nq), slice(1 + nq, 1 + nq + nv)
         self._trunk = first.trunk_id
-        self._root_qpos, self._root_dof = first._root_qpos, first._root_dof
+        self._root_qpos, self._root_dof = first.ids.root_qpos, first.ids.root_dof
         self._root_quat_in_state = 1 + self._root_qpos + 3  # in the rows read() copies
-        self._joint_q_cols = _index(first._joint_qpos)
-        self._joint_v_cols = _index(first._joint_dof)
-        self._servo_index = _index(first._servos)
-        self._thruster_index = _index(first._thrusters)
-        self._thrust_act_index = _index(model.actuator_actadr[first._thrusters])
-        self._bad_warnings = np.array(first._bad_warnings)
+        self._joint_q_cols = _index(first.ids.joint_qpos)
+        self._joint_v_cols = _index(first.ids.joint_dof)
+        self._servo_index = _index(first.ids.servos)
+        self._thruster_index = _index(first.ids.thrusters)
+        self._thrust_act_index = _index(model.actuator_actadr[first.ids.thrusters])
+        self._bad_warnings = np.array(first.ids.bad_warnings)
         # The same columns as index arrays, for writes to some rows.
-        self._joint_q_ids, self._joint_v_ids = first._joint_qpos, first._joint_dof
-        self._servo_ids, self._thruster_ids = first._servos, first._thrusters
-        self._thrust_act_ids = np.asarray(model.actuator_actadr[first._thrusters])
+        self._joint_q_ids, self._joint_v_ids = first.ids.joint_qpos, first.ids.joint_dof
+        self._servo_ids, self._thruster_ids = first.ids.servos, first.ids.thrusters
+        self._thrust_act_ids = np.asarray(model.actuator_actadr[first.ids.thrusters])
         self._max_thrust = np.stack([s.max_thrust_n for s in self._sims])
         self._keyframe = first.keyframe_id
-        self._standing_q = model.key_qpos[self._keyframe, first._joint_qpos].copy()
+        self._standing_q = model.key_qpos[self._keyframe, first.ids.joint_qpos].copy()
         self._standing_state = _keyframe_state(model, self._keyframe)
         if self._standing_state.shape != batch.state.shape[1:]:
             raise ValueError("the batch's state rows are not MuJoCo's integration state")

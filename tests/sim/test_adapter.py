@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from husky_gym.robot import names
 from husky_gym.robot.model import build_model
-from husky_gym.robot.params import RobotParams, SceneParams
+from husky_gym.robot.params import FootParams, RobotParams, SceneParams
 from husky_gym.sim import HuskySim, quat_to_rpy
 from husky_gym.sim.adapter import rpy_rows
 
@@ -121,3 +121,40 @@ def test_set_beam_width_equals_a_model_built_with_that_width(width: float) -> No
     flat = HuskySim(build_model(RobotParams(), SceneParams(name="flat")))
     with pytest.raises(ValueError, match="beam"):
         flat.set_beam_width(0.1)
+
+
+@pytest.mark.parametrize("feet,scene", [("point", "flat"), ("cross", "beam")])
+def test_frame_readings_are_the_rotation_and_mujocos_velocities(feet: str, scene: str) -> None:
+    """Gravity and linear velocity in the body frame are the trunk rotation's transpose applied
+    to the world vectors, and the foot velocities are MuJoCo's site velocities, to the bit,
+    while random targets and pushes throw the robot about."""
+    sim = HuskySim(build_model(RobotParams(foot=FootParams(kind=feet)), SceneParams(name=scene)))
+    sim.reset()
+    rng = np.random.default_rng(6)
+    vel = np.empty(6)
+    for k in range(300):
+        sim.set_joint_targets(sim.joint_positions() + rng.normal(0, 0.3, 12))
+        sim.set_thrust(rng.uniform(0, 12, 4))
+        if k % 150 == 100:
+            sim.data.qvel[:6] += rng.normal(0, 2.0, 6)
+        sim.step(5)
+        rotation = sim.trunk_rotation()
+        assert np.array_equal(sim.gravity_body(), rotation.T @ np.array([0.0, 0.0, -1.0]))
+        assert np.array_equal(sim.trunk_linvel_body(), rotation.T @ sim.trunk_linvel_world())
+        feet_v = sim.foot_velocities_world()
+        for i, site in enumerate(sim.ids.foot_sites):
+            mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
+            assert np.array_equal(feet_v[i], vel[3:])
+
+
+def test_divergence_check_reads_warnings_and_non_finite_state() -> None:
+    sim = HuskySim(build_model(RobotParams(), "flat"))
+    sim.reset()
+    assert sim.state_is_finite() and not sim.diverged()
+    sim.data.qvel[:] = 1e12  # MuJoCo flags it (and resets) in the next step
+    sim.step(1)
+    assert sim.diverged()
+    for field, value in (("qpos", np.inf), ("qvel", -np.inf), ("act", np.nan)):
+        sim.reset()
+        getattr(sim.data, field)[0] = value
+        assert not sim.state_is_finite() and sim.diverged()
