@@ -295,3 +295,32 @@ def test_rate_limit() -> None:
         previous = limiter.last_command
         _bits(limiter.limit_trusted(target), loco_ref.rate_limit(limiter.bounds, target,
                                                                  previous))
+
+
+# -- envs: reward terms and failure codes ------------------------------------------------------
+
+@pytest.mark.parametrize("env_id", ["HuskyNarrowPathPush-v2", "HuskyNarrowPathSpeed-v0"])
+def test_reward_terms_and_failures(env_id: str) -> None:
+    env = gym.make_vec(env_id, num_envs=16, vectorization_mode="vector_entry_point")
+    batch = env.unwrapped.batch
+    weights, limits = batch.reward_weights, batch.failure_limits
+    rng = np.random.default_rng(26)
+    env.reset(seed=1)
+    failed = 0
+    for _ in range(150):  # the batch alone: no resets, robots that fail go on
+        m, previous = batch.measured, batch.state.previous_action.copy()
+        action = rng.uniform(-1, 1, env.action_space.shape)
+        x_velocity = rng.normal(0, 0.3, 16)
+        command = rng.uniform(0.1, 0.4, 16)
+        got = task.reward_terms(m, x_velocity, action, previous, weights, command)
+        want = envs_ref.reward_terms(m, x_velocity, action, previous, weights, command)
+        assert list(got) == list(want)
+        for name in want:
+            _bits(got[name], want[name])
+        _bits(task.total_reward(got), envs_ref.total_reward(want))
+        codes = envs_ref.failure_codes(m, limits)
+        _bits(task.failure_codes(m, limits), codes)
+        failed += int((codes > 0).sum())
+        batch.step(batch.check_actions(action))
+    env.close()
+    assert failed > 0  # the random actions ended some episodes

@@ -167,7 +167,11 @@ class HuskyBatch:
         self._reach = np.zeros(n)  # with captures: how far from the centre line feet may land
         self._support_z = self.scene.support_height_m
         self._stand_z = self.scene.support_height_m + self.robot.stance_height_m
-        self._max_trunk_z = self._stand_z + cfg.max_trunk_rise
+        self.failure_limits = task.FailureLimits.of(
+            cfg, self._support_z, self._stand_z + cfg.max_trunk_rise, self.on_path)
+        """Where a robot's state fails (``task.failure_codes``)."""
+        self.reward_weights = task.RewardWeights.of(cfg)
+        """The reward's scales (``task.reward_terms``)."""
         self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path,
                                                            cfg.has_speed_command))
         self.state = StepState.zeros(n, cfg.action_size, cfg.action_latency, cfg.gait_rate)
@@ -342,10 +346,9 @@ class HuskyBatch:
                                   st.speed_command)
         x_velocity = (m.sim.trunk_position[:, 0]
                       - self.measured.sim.trunk_position[:, 0]) / self.dt
-        terms = task.reward_terms(m, x_velocity, a, st.previous_action, cfg,
-                                     st.speed_command)
-        failure = task.failure_codes(m, cfg, self._support_z, self._max_trunk_z,
-                                        self.on_path)
+        terms = task.reward_terms(m, x_velocity, a, st.previous_action, self.reward_weights,
+                                  st.speed_command)
+        failure = task.failure_codes(m, self.failure_limits)
         if any_diverged:  # a diverged robot shows its last state, earns nothing, fails
             obs[diverged] = self.last_obs[diverged]
             x_velocity[diverged] = 0.0

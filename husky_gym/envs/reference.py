@@ -11,6 +11,7 @@ import numpy as np
 
 from husky_gym.envs.measurement import Measurement
 from husky_gym.envs.observation import ObservationLayout
+from husky_gym.envs.task import FAILURES, REWARD_TERMS, FailureLimits, RewardWeights
 
 
 def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
@@ -32,6 +33,53 @@ def observation(m: Measurement, previous_action: np.ndarray, layout: Observation
     return np.clip(obs, layout.low, layout.high)
 
 
+def _row_sum(a: np.ndarray) -> np.ndarray:
+    """Each row summed from its first column on, in column order."""
+    return np.add.accumulate(a, axis=-1)[..., -1]
+
+
+def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
+                 previous_action: np.ndarray, w: RewardWeights,
+                 speed_command: np.ndarray) -> dict[str, np.ndarray]:
+    """``task.reward_terms``: each term scaled, costs negative, in REWARD_TERMS order."""
+    n = len(x_velocity)
+    error = (x_velocity - speed_command) / w.tracking_sigma
+    terms = {"forward": w.forward * x_velocity,
+             "alive": np.full(n, w.healthy),
+             "roll": -w.roll * m.sim.trunk_rpy[:, 0] ** 2,
+             "cone": -w.cone * _row_sum(m.cone.cost),
+             "thrust": -w.thrust * _row_sum(m.thrust_fraction ** 2),
+             "action_rate": -w.action_rate * _row_sum((action - previous_action) ** 2),
+             "tracking": (w.tracking * np.exp(-error * error) if w.has_command
+                          else np.zeros(n))}
+    assert tuple(terms) == REWARD_TERMS
+    return terms
+
+
+def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
+    """``task.total_reward``: the terms added in REWARD_TERMS order."""
+    total = terms[REWARD_TERMS[0]].copy()
+    for name in REWARD_TERMS[1:]:
+        total += terms[name]
+    return total
+
+
+def failure_codes(m: Measurement, limits: FailureLimits) -> np.ndarray:
+    """``task.failure_codes``: per robot the code (1 + index in FAILURES) of the first check
+    that fails, in FAILURES order (physics_diverged is the step's, not a state's: never here);
+    0 for none."""
+    z = m.sim.trunk_position[:, 2]
+    checks = {"trunk_low": z < limits.min_z, "trunk_high": z > limits.max_z,
+              "trunk_contact": m.sim.trunk_contact,
+              "roll_limit": np.abs(m.sim.trunk_rpy[:, 0]) > limits.max_roll,
+              "left_beam": limits.on_path & (m.sim.foot_positions[:, :, 2].min(axis=1)
+                                             < limits.min_foot_z)}
+    codes = np.zeros(len(z), dtype=np.int64)
+    for name in reversed(FAILURES[1:]):  # the first match wins: written last
+        codes[checks[name]] = 1 + FAILURES.index(name)
+    return codes
+
+
 def clipped_actions(a: np.ndarray) -> tuple[np.ndarray, bool]:
     """``batch_step.clipped_actions``."""
     return np.clip(a, -1.0, 1.0), bool(np.isfinite(a).all())
@@ -45,4 +93,5 @@ def push_forces(t: np.ndarray, push_ends: np.ndarray, push_force: np.ndarray,
     return force
 
 
-__all__ = ["clipped_actions", "observation", "push_forces"]
+__all__ = ["clipped_actions", "failure_codes", "observation", "push_forces", "reward_terms",
+           "total_reward"]

@@ -7,7 +7,7 @@ array has the leading axis N; a single env reads row 0.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,20 +27,49 @@ DIVERGED = 1 + FAILURES.index("physics_diverged")
 BEAM_DROP_M = 0.05  # a foot this far below the beam top has left the beam
 
 
+class ObservationParts(NamedTuple):
+    """The (N, ...) arrays an observation is assembled from, in ``observation_groups`` order:
+    gravity in the body frame, roll-pitch-yaw (roll and pitch are used), angular and linear
+    velocity in the body frame, joint angles and velocities, sin and cos of the gait phase
+    (N,), feet in contact (bool), thrust fractions, the previous action, then ``path`` and
+    ``speed`` ((N, 1) speed command, m/s), each (0, 0) where the layout has no such group."""
+
+    gravity: np.ndarray
+    rpy: np.ndarray
+    angvel: np.ndarray
+    linvel: np.ndarray
+    joint_q: np.ndarray
+    joint_v: np.ndarray
+    sin_phase: np.ndarray
+    cos_phase: np.ndarray
+    contact: np.ndarray
+    thrust: np.ndarray
+    previous: np.ndarray
+    path: np.ndarray
+    speed: np.ndarray
+
+
+def observation_parts(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
+                      speed_command: np.ndarray | None = None) -> ObservationParts:
+    """What ``observation`` assembles, taken from the measurement."""
+    s = m.sim
+    phase = 2.0 * np.pi * m.gait_phase
+    none = np.empty((0, 0))
+    return ObservationParts(
+        s.gravity_body, s.trunk_rpy, s.angvel_body, s.linvel_body, s.joint_positions,
+        s.joint_velocities, np.sin(phase), np.cos(phase), m.cone.in_contact, m.thrust_fraction,
+        previous_action, m.path if "path" in layout.structure else none,
+        speed_command[:, None] if "speed_command" in layout.structure else none)
+
+
 def observation(m: Measurement, previous_action: np.ndarray, layout: ObservationLayout,
                 noise: np.ndarray | None = None,
                 speed_command: np.ndarray | None = None) -> np.ndarray:
     """(N, layout.size) observations in layout order, noise added, clipped to the bounds;
     ``speed_command`` (N,) m/s where the layout has it."""
-    s = m.sim
-    phase = 2.0 * np.pi * m.gait_phase
-    none = np.empty((0, 0))
-    return _observation_rows(
-        s.gravity_body, s.trunk_rpy, s.angvel_body, s.linvel_body, s.joint_positions,
-        s.joint_velocities, np.sin(phase), np.cos(phase), m.cone.in_contact, m.thrust_fraction,
-        previous_action, m.path if "path" in layout.structure else none,
-        speed_command[:, None] if "speed_command" in layout.structure else none,
-        none if noise is None else noise, layout.low, layout.high)
+    return _observation_rows(observation_parts(m, previous_action, layout, speed_command),
+                             np.empty((0, 0)) if noise is None else noise, layout.low,
+                             layout.high)
 
 
 @kernel
@@ -52,13 +81,13 @@ def _copy_row(out, i, col, values):  # pragma: no cover - compiled
 
 
 @kernel
-def _observation_rows(gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase, cos_phase,
-                      contact, thrust, previous, path, speed, noise, low,
-                      high):  # pragma: no cover - compiled
+def _observation_rows(parts, noise, low, high):  # pragma: no cover - compiled
     """The observation rows in the order of ``observation_groups``: each group's values (roll
     and pitch of ``rpy``; contacts as 0 / 1), ``path`` and ``speed`` only where not empty,
     plus ``noise`` where not empty, clipped to [low, high] as ``ObservationLayout.clip``
     does."""
+    gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase, cos_phase, contact, thrust, \
+        previous, path, speed = parts
     n = gravity.shape[0]
     size = (13 + joint_q.shape[1] + joint_v.shape[1] + contact.shape[1] + thrust.shape[1]
             + previous.shape[1] + path.shape[1] + speed.shape[1])
@@ -86,17 +115,34 @@ def _observation_rows(gravity, rpy, angvel, linvel, joint_q, joint_v, sin_phase,
     return out
 
 
+class RewardWeights(NamedTuple):
+    """The reward's scales (``EnvConfig``'s ``*_weight``, ``healthy_reward``,
+    ``tracking_sigma``): what the reward kernel and its reference form read."""
+
+    has_command: bool
+    forward: float
+    healthy: float
+    roll: float
+    cone: float
+    thrust: float
+    action_rate: float
+    tracking: float
+    tracking_sigma: float
+
+    @classmethod
+    def of(cls, cfg: EnvConfig) -> RewardWeights:
+        return cls(cfg.has_speed_command, cfg.forward_reward_weight, cfg.healthy_reward,
+                   cfg.roll_cost_weight, cfg.cone_cost_weight, cfg.thrust_cost_weight,
+                   cfg.action_rate_cost_weight, cfg.tracking_reward_weight, cfg.tracking_sigma)
+
+
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
-                 previous_action: np.ndarray, cfg: EnvConfig,
+                 previous_action: np.ndarray, weights: RewardWeights,
                  speed_command: np.ndarray) -> dict[str, np.ndarray]:
     """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS;
     ``speed_command`` (N,) m/s (unused without a command)."""
     rows = _reward_rows(x_velocity, m.sim.trunk_rpy[:, 0], m.cone.cost, m.thrust_fraction,
-                        action, previous_action, speed_command, cfg.has_speed_command,
-                        cfg.forward_reward_weight, cfg.healthy_reward, cfg.roll_cost_weight,
-                        cfg.cone_cost_weight, cfg.thrust_cost_weight,
-                        cfg.action_rate_cost_weight, cfg.tracking_reward_weight,
-                        cfg.tracking_sigma)
+                        action, previous_action, speed_command, weights)
     return dict(zip(REWARD_TERMS, rows))
 
 
@@ -114,10 +160,11 @@ def _row_sum(x, i):  # pragma: no cover - compiled
 
 @kernel
 def _reward_rows(x_velocity, roll, cone_cost, thrust_fraction, action, previous_action,
-                 speed_command, has_command, forward_weight, healthy, roll_weight, cone_weight,
-                 thrust_weight, action_rate_weight, tracking_weight,
-                 tracking_sigma):  # pragma: no cover - compiled
-    """(len(REWARD_TERMS), N): each term of each robot, in REWARD_TERMS order."""
+                 speed_command, w):  # pragma: no cover - compiled
+    """(len(REWARD_TERMS), N): each term of each robot, in REWARD_TERMS order, with the
+    weights w (a RewardWeights)."""
+    has_command, forward_weight, healthy, roll_weight, cone_weight, thrust_weight, \
+        action_rate_weight, tracking_weight, tracking_sigma = w
     n = x_velocity.shape[0]
     out = np.empty((_TERMS, n))
     for i in range(n):
@@ -159,12 +206,30 @@ def _total(terms):  # pragma: no cover - compiled
     return reward
 
 
-def failure_codes(m: Measurement, cfg: EnvConfig, support_height_m: float,
-                  max_trunk_z_m: float, on_path: bool) -> np.ndarray:
+class FailureLimits(NamedTuple):
+    """Where a state fails (``FAILURES``): the trunk's height limits ``min_z`` and ``max_z`` [m,
+    world], the largest |roll| ``max_roll`` [rad] and, on a path (``on_path``), the lowest a foot
+    may be, ``min_foot_z`` [m, world]."""
+
+    min_z: float
+    max_z: float
+    max_roll: float
+    on_path: bool
+    min_foot_z: float
+
+    @classmethod
+    def of(cls, cfg: EnvConfig, support_height_m: float, max_trunk_z_m: float,
+           on_path: bool) -> FailureLimits:
+        """The limits of a scene whose support surface is at ``support_height_m`` [m]: the
+        trunk ``min_trunk_clearance`` above it, a foot ``BEAM_DROP_M`` below it."""
+        return cls(support_height_m + cfg.min_trunk_clearance, max_trunk_z_m, cfg.max_roll,
+                   on_path, support_height_m - BEAM_DROP_M)
+
+
+def failure_codes(m: Measurement, limits: FailureLimits) -> np.ndarray:
     """(N,) failure code of each robot's state (0: none), first match in FAILURES order."""
     return _failure_rows(m.sim.trunk_position[:, 2], m.sim.trunk_contact, m.sim.trunk_rpy[:, 0],
-                         m.sim.foot_positions[:, :, 2], support_height_m + cfg.min_trunk_clearance,
-                         max_trunk_z_m, cfg.max_roll, on_path, support_height_m - BEAM_DROP_M)
+                         m.sim.foot_positions[:, :, 2], limits)
 
 
 _LOW, _HIGH, _CONTACT, _ROLL, _LEFT = (1 + FAILURES.index(name) for name in
@@ -173,8 +238,8 @@ _LOW, _HIGH, _CONTACT, _ROLL, _LEFT = (1 + FAILURES.index(name) for name in
 
 
 @kernel
-def _failure_rows(z, trunk_contact, roll, foot_z, min_z, max_z, max_roll, on_path,
-                  min_foot_z):  # pragma: no cover - compiled
+def _failure_rows(z, trunk_contact, roll, foot_z, limits):  # pragma: no cover - compiled
+    min_z, max_z, max_roll, on_path, min_foot_z = limits
     n = z.shape[0]
     codes = np.zeros(n, np.int64)
     for i in range(n):
@@ -305,5 +370,6 @@ INFO_DOCS: dict[str, tuple[str, str, str]] = {
 }
 
 __all__ = ["FAILURES", "FAILURE_DOCS", "INFO_DOCS", "INFO_KEYS", "REWARD_DOCS", "REWARD_KEYS",
-           "REWARD_TERMS", "STEP_INFO_KEYS", "failure_codes", "info", "observation",
+           "REWARD_TERMS", "STEP_INFO_KEYS", "FailureLimits", "ObservationParts",
+           "RewardWeights", "failure_codes", "info", "observation", "observation_parts",
            "reward_terms", "total_reward"]
