@@ -27,6 +27,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -345,6 +346,37 @@ def _condense(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, 
             s_c.reshape(-1))
 
 
+class StageModel(NamedTuple):
+    """The affine model per stage, x_{k+1} = a_k x_k + b_k u_k + c_k: a (H, nx, nx), b (H, nx,
+    nu), c (H, nx)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+
+class QPWeights(NamedTuple):
+    """The cost's weights: q (nx, nx) per stage, r (nu, nu) per input, qf (nx, nx) terminal."""
+
+    q: np.ndarray
+    r: np.ndarray
+    qf: np.ndarray
+
+
+class SparseLayout(NamedTuple):
+    """The sparse QP's sizes: ``horizon`` stages H of ``nx`` states and ``nu`` inputs; the
+    variables are x_0 .. x_H (``n_states`` = (H + 1) nx) then u_0 .. u_{H-1}
+    (``n_variables`` in all); the constraint rows are x_0 = x0, the dynamics and the input
+    bounds (``n_constraints``)."""
+
+    horizon: int
+    nx: int
+    nu: int
+    n_states: int
+    n_variables: int
+    n_constraints: int
+
+
 class _DAQPBatch:
     """The condensed QP of N robots: one DAQP workspace (the Hessian is shared), N warm starts.
 
@@ -462,7 +494,8 @@ class _DAQPBatch:
 class _OSQPRobot:
     """One robot's sparse QP: its OSQP workspace and warm start (the previous solution).
 
-    The owning ``LinearMPC`` holds the QP's data and passes itself in.
+    The owning ``LinearMPC`` holds the QP's data and passes itself in; this reads it through
+    its public layout, model, weights and ``qp_*`` methods.
     """
 
     def __init__(self, o: LinearMPC) -> None:
@@ -478,11 +511,16 @@ class _OSQPRobot:
                         warm_starting=True, rho=_RHO, adaptive_rho_interval=_RHO_INTERVAL,
                         time_limit=params.time_limit_s or _OSQP_NO_LIMIT_S)
         self._solver = osqp.OSQP()
-        lower, upper = o._bounds(np.zeros(o._nx))
-        self._solver.setup(P=o._cost_matrix(), q=np.zeros(o._nz), A=o._constraints_csc(),
+        lower, upper = o.qp_bounds(np.zeros(o.layout.nx))
+        self._solver.setup(P=o.qp_cost_matrix(), q=np.zeros(o.layout.n_variables),
+                           A=o.qp_constraints(),
                            l=lower, u=upper, **settings)
         self.model_dirty = False
         self._rho_changed = False
+
+    def forget(self) -> None:
+        """Drop the warm start: the next solve starts from a rollout of the reference."""
+        self._previous = None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -491,11 +529,12 @@ class _OSQPRobot:
 
     def _warm_start(self, o: LinearMPC, x0: np.ndarray, u_ref: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
-        n, nx, nu, nxv = o._n, o._nx, o._nu, o._nxv
+        n, nx, nu, nxv = o.layout.horizon, o.layout.nx, o.layout.nu, o.layout.n_states
         if self._previous is None:
-            inputs = np.clip(u_ref, o._u_min, o._u_max)
-            states = _rollout(o._a, o._b, o._c, x0, inputs)
-            return np.concatenate([states.ravel(), inputs.ravel()]), np.zeros(o._m)
+            inputs = np.clip(u_ref, o.u_min, o.u_max)
+            states = _rollout(*o.model, x0, inputs)
+            return np.concatenate([states.ravel(), inputs.ravel()]), np.zeros(
+                o.layout.n_constraints)
         z, y = self._previous
         states = z[:nxv].reshape(n + 1, nx)
         inputs = z[nxv:].reshape(n, nu)
@@ -514,12 +553,12 @@ class _OSQPRobot:
         xr (H + 1, nx), ur (H, nu)."""
         import osqp
 
+        w = o.weights
         q_vec = np.concatenate([
-            (-2.0 * xr[:-1] @ o._q).ravel(), -2.0 * o._qf @ xr[-1],
-            (-2.0 * ur @ o._r).ravel()])
-        lo, hi = o._bounds(x0)
+            (-2.0 * xr[:-1] @ w.q).ravel(), -2.0 * w.qf @ xr[-1], (-2.0 * ur @ w.r).ravel()])
+        lo, hi = o.qp_bounds(x0)
         if self.model_dirty:
-            self._solver.update(q=q_vec, l=lo, u=hi, Ax=o._constraint_values())
+            self._solver.update(q=q_vec, l=lo, u=hi, Ax=o.qp_constraint_values())
             self.model_dirty = False
         else:
             self._solver.update(q=q_vec, l=lo, u=hi)
@@ -534,11 +573,11 @@ class _OSQPRobot:
         if o.params.accept_inaccurate:
             ok_status.add(int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE))
         z = None if result.x is None else np.asarray(result.x, dtype=float)
-        ok = int(info.status_val) in ok_status and z is not None and z.shape == (o._nz,) \
-            and bool(np.all(np.isfinite(z)))
+        ok = int(info.status_val) in ok_status and z is not None \
+            and z.shape == (o.layout.n_variables,) and bool(np.all(np.isfinite(z)))
         if ok:
             self._previous = (z.copy(), np.asarray(result.y, dtype=float).copy())
-            plan = z[o._nxv:]
+            plan = z[o.layout.n_states:]
         else:
             # A failed iterate is no guess for the next solve: start that one from scratch.
             self._previous = None
@@ -557,6 +596,10 @@ class LinearMPC:
         fallback_input: (nu,) input returned when a solve fails, inside [u_min, u_max]; e.g.
             the bias thrust that holds the robot up without correcting its attitude.
         n: robots, int >= 1; they share the model and each has its own warm start.
+
+    What the solvers read of it is public: ``layout`` (the sparse QP's sizes), ``model`` and
+    ``weights``, the input bounds ``u_min`` and ``u_max`` ((nu,) arrays) and the sparse QP's
+    data (``qp_bounds``, ``qp_cost_matrix``, ``qp_constraints``, ``qp_constraint_values``).
     """
 
     def __init__(self, params: MPCParams, a: np.ndarray, b: np.ndarray,
@@ -568,13 +611,13 @@ class LinearMPC:
         self.n = int(n)
         h, nx, nu = params.horizon, params.nx, params.nu
         self._n, self._nx, self._nu = h, nx, nu
-        self._u_min = np.array(params.u_min)
-        self._u_max = np.array(params.u_max)
+        self.u_min = np.array(params.u_min)
+        self.u_max = np.array(params.u_max)
         fb = np.asarray(fallback_input, dtype=float)
         if fb.shape != (nu,) or not np.all(np.isfinite(fb)):
             raise ValueError(f"fallback_input must be finite of shape ({nu},), "
                              f"got {fb.tolist()!r}")
-        if np.any(fb < self._u_min) or np.any(fb > self._u_max):
+        if np.any(fb < self.u_min) or np.any(fb > self.u_max):
             raise ValueError(f"fallback_input must lie inside [u_min, u_max], "
                              f"got {fb.tolist()!r}")
         self.fallback_input = fb
@@ -586,12 +629,24 @@ class LinearMPC:
         # Sparse layout (OSQP): x_0 .. x_H, then u_0 .. u_{H-1}.
         self._nxv = (h + 1) * nx
         self._nz = self._nxv + h * nu
+        self.layout = SparseLayout(h, nx, nu, self._nxv, self._nz, self._nxv + h * nu)
+        """The sparse QP's sizes (:class:`SparseLayout`)."""
         if params.solver == "osqp":
             self._build_constraint_pattern()
             self._robots = [_OSQPRobot(self) for _ in range(self.n)]
         else:
             self._daqp = _DAQPBatch(params, self.n)
             self._daqp.set_model(self._a, self._b, self._c, self._q, self._r, self._qf)
+
+    @property
+    def model(self) -> StageModel:
+        """The stages' model (a, b, c), as ``update_model`` last set it."""
+        return StageModel(self._a, self._b, self._c)
+
+    @property
+    def weights(self) -> QPWeights:
+        """The cost's weights (q, r, qf), from the params."""
+        return QPWeights(self._q, self._r, self._qf)
 
     # -- pickling: the OSQP workspaces are rebuilt from the stored model (DAQP's rebuilds itself)
 
@@ -656,20 +711,24 @@ class LinearMPC:
         self._n_box = n * nu
         self._m = nxv + n * nu
 
-    def _constraint_values(self) -> np.ndarray:
+    def qp_constraint_values(self) -> np.ndarray:
+        """The constraint matrix's values in its CSC order: +I on the states, -a_k and -b_k in the
+        dynamics rows, +I on the inputs."""
         values = np.concatenate([np.ones(self._n_eye), -self._a.ravel(), -self._b.ravel(),
                                  np.ones(self._n_box)])
         return values[self._a_order]
 
-    def _constraints_csc(self):
+    def qp_constraints(self):
+        """The (n_constraints, n_variables) constraint matrix, CSC, of a fixed pattern."""
         import scipy.sparse as sp
 
         # Built directly from data/indices/indptr: scipy would drop explicit zeros otherwise,
         # and a later non-zero there would no longer fit the pattern.
-        return sp.csc_matrix((self._constraint_values(), self._a_indices, self._a_indptr),
+        return sp.csc_matrix((self.qp_constraint_values(), self._a_indices, self._a_indptr),
                              shape=(self._m, self._nz))
 
-    def _cost_matrix(self):
+    def qp_cost_matrix(self):
+        """The upper triangle of the sparse cost's Hessian: 2 q per stage, 2 qf, 2 r per input."""
         import scipy.sparse as sp
 
         n = self._n
@@ -677,10 +736,12 @@ class LinearMPC:
         p = sp.block_diag([2.0 * b for b in blocks], format="csc")
         return sp.triu(p, format="csc")
 
-    def _bounds(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def qp_bounds(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) of the constraint rows for the measured state x0 (nx,): x_0 = x0 and
+        the dynamics' affine terms as equalities, then the input bounds."""
         eq = np.concatenate([x0, self._c.ravel()])
-        lo = np.concatenate([eq, np.tile(self._u_min, self._n)])
-        hi = np.concatenate([eq, np.tile(self._u_max, self._n)])
+        lo = np.concatenate([eq, np.tile(self.u_min, self._n)])
+        hi = np.concatenate([eq, np.tile(self.u_max, self._n)])
         return lo, hi
 
     # -- solving -------------------------------------------------------------------------------
@@ -691,7 +752,7 @@ class LinearMPC:
         m = slice(None) if mask is None else _robot_mask(mask, self.n)
         if self.params.solver == "osqp":
             for k in np.arange(self.n)[m]:
-                self._robots[k]._previous = None
+                self._robots[k].forget()
         else:
             self._daqp.reset(m)
 
@@ -716,13 +777,14 @@ class LinearMPC:
         x0 = finite_states("x0", x0, n, nx)
         xr = _reference("x_ref", np.zeros(nx) if x_ref is None else x_ref, n, h + 1, nx)
         ur = _reference("u_ref", np.zeros(nu) if u_ref is None else u_ref, n, h, nu)
-        return self._solve(x0, xr, ur)
+        return self.solve_trusted(x0, xr, ur)
 
     __call__ = solve
 
-    def _solve(self, x0: np.ndarray, xr: np.ndarray, ur: np.ndarray
+    def solve_trusted(self, x0: np.ndarray, xr: np.ndarray, ur: np.ndarray
                ) -> tuple[np.ndarray, MPCDiagnostics]:
-        """``solve`` for validated arguments (x0 (N, nx), references in one of its shapes)."""
+        """``solve`` of trusted arguments, unchecked: x0 (N, nx) finite, the references in one
+        of the shapes ``solve`` makes of them."""
         start = time.perf_counter()
         n, h, nx, nu = self.n, self._n, self._nx, self._nu
         if self.params.solver == "osqp":
@@ -753,7 +815,7 @@ class LinearMPC:
                 p[:, 2 * nx:-1] = ur
                 p[:, -1] = 1.0
             plans, ok, status, iterations, times = self._daqp.solve(p, per_stage)
-        inputs = np.minimum(np.maximum(plans.reshape(n, h, nu), self._u_min), self._u_max)
+        inputs = np.minimum(np.maximum(plans.reshape(n, h, nu), self.u_min), self.u_max)
         failed = ~ok
         if failed.any():
             inputs[failed] = self.fallback_input

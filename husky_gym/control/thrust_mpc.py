@@ -450,13 +450,13 @@ class ThrustMPC:
                 mpc.update_model(a, b, c)
                 self.a[k], self.b[k], self.c[k] = a, b, c
                 t1 = time.perf_counter()
-                parts.append(mpc._solve(z[k:k + 1], self._x_ref[k:k + 1], self._u_ref)[1])
+                parts.append(mpc.solve_trusted(z[k:k + 1], self._x_ref[k:k + 1], self._u_ref)[1])
                 linearize_s += t1 - t0
                 qp_s += time.perf_counter() - t1
             diag = MPCDiagnostics.stack(parts, qp_s)
             u = diag.inputs[:, 0].copy()
         else:
-            u, diag = self.mpc._solve(z, self._x_ref, self._u_ref)
+            u, diag = self.mpc.solve_trusted(z, self._x_ref, self._u_ref)
             qp_s = diag.wall_time_s
         self.diagnostics = diag
         self.fallbacks += diag.fallback_used

@@ -185,7 +185,7 @@ def test_daqp_refuses_a_singular_hessian_and_osqp_takes_it() -> None:
     mpc = LinearMPC(_double_integrator_params(5, 1.0, **free), A_DI, B_DI, fallback_input=[0.0])
     with pytest.raises(ValueError, match="singular"):
         mpc.update_model(b=np.zeros((2, 1)))
-    np.testing.assert_array_equal(mpc._b[0], B_DI)  # the refused update changed nothing
+    np.testing.assert_array_equal(mpc.model.b[0], B_DI)  # the refused update changed nothing
     LinearMPC(_double_integrator_params(5, 1.0, "osqp", **free), A_DI, np.zeros((2, 1)),
               fallback_input=[0.0])
 
@@ -317,5 +317,5 @@ def test_bad_model_and_call_arguments(solver: str) -> None:
         mpc.reset(np.array([True]))
     with pytest.raises(ValueError, match="c must be finite"):
         mpc.update_model(a=2.0 * A_DI, c=[math.inf, 0.0])
-    np.testing.assert_array_equal(mpc._a[0], A_DI)  # the failed update changed nothing
+    np.testing.assert_array_equal(mpc.model.a[0], A_DI)  # the failed update changed nothing
 
