@@ -24,12 +24,13 @@ import numpy as np
 from husky_gym import runs
 from husky_gym.envs.config import without_curriculum
 from husky_gym.training import hyperparams as hp
-from husky_gym.training.backend import Backend, ResumePoint
-from husky_gym.training.driver import (
+from husky_gym.training.backend import (
     EVAL_SEED_OFFSET,
     MAX_EVAL_ROBOTS,
     PROGRESS_INTERVAL_S,
+    Backend,
     Plan,
+    ResumePoint,
     StopOnSigint,
     TrainingInterrupted,
     resume_command,
