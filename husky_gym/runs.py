@@ -360,11 +360,11 @@ def states(run: Path) -> list[State]:
     """Every model of the run that can be resumed: checkpoints and model.zip, oldest first;
     on equal steps a checkpoint sorts after model.zip (it is the newer, paired by name)."""
     found = []
-    for p in (run / "checkpoints").glob("rl_model_*_steps.zip"):
+    for p in (run / CHECKPOINTS_DIR).glob("rl_model_*_steps.zip"):
         m = CHECKPOINT_RE.search(p.name)
         if m and p.is_file():
             found.append(State(int(m.group(1)), p, vecnormalize_for(p)))
-    final = run / "model.zip"
+    final = run / MODEL_FILE
     if final.is_file():
         try:
             steps = num_timesteps(final)
@@ -391,7 +391,7 @@ def orphans_after(run: Path, steps: int) -> list[Path]:
     """Checkpoint files beyond ``steps`` that make no complete state: a zip without its
     statistics or statistics without their zip (left by a writer killed between the two)."""
     out = []
-    folder = run / "checkpoints"
+    folder = run / CHECKPOINTS_DIR
     zips = {int(m.group(1)): p for p in folder.glob("rl_model_*_steps.zip")
             if (m := CHECKPOINT_RE.search(p.name))}
     pkls = {int(m.group(1)): p for p in folder.glob("rl_model_vecnormalize_*_steps.pkl")

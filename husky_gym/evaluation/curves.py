@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from husky_gym import runs
 from husky_gym.evaluation.plots import policy_colours, policy_label
 
 # (tag, panel title); a tag a run did not log is left out of its panel.
@@ -25,7 +26,8 @@ _DPI = 110
 
 def has_logs(run: Path) -> bool:
     """Whether ``run`` is a run folder with TensorBoard event files."""
-    return Path(run).is_dir() and any((Path(run) / "tb").glob("**/events.out.tfevents.*"))
+    logs = Path(run) / runs.TENSORBOARD_DIR
+    return Path(run).is_dir() and any(logs.glob("**/events.out.tfevents.*"))
 
 
 def read_scalars(run: Path, tags: Sequence[str] = tuple(t for t, _ in CURVES)
@@ -33,7 +35,7 @@ def read_scalars(run: Path, tags: Sequence[str] = tuple(t for t, _ in CURVES)
     """{tag: (steps, values)} of the run's TensorBoard scalars, sorted by step."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    files = sorted((Path(run) / "tb").glob("**/events.out.tfevents.*"),
+    files = sorted((Path(run) / runs.TENSORBOARD_DIR).glob("**/events.out.tfevents.*"),
                    key=lambda p: p.stat().st_mtime)
     if not files:
         raise ValueError(f"run {str(run)!r} has no TensorBoard logs under tb/")

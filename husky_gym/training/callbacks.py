@@ -85,7 +85,7 @@ class SaveVecNormalizeCallback(BaseCallback):
 def save_checkpoint(model: Any, run: Path) -> Path:
     """``checkpoints/rl_model_<steps>_steps.zip``, its statistics written first."""
     steps = model.num_timesteps
-    path = Path(run) / "checkpoints" / f"rl_model_{steps}_steps.zip"
+    path = Path(run) / runs.CHECKPOINTS_DIR / f"rl_model_{steps}_steps.zip"
     stats = model.get_vec_normalize_env()
     if stats is not None:
         runs.save_stats(stats, runs.stats_path_for(path))
@@ -200,8 +200,8 @@ class RunEvalCallback(EvalCallback):
             # The statistics first: a best_model.zip always has its own beside it.
             stats = self.model.get_vec_normalize_env()
             if stats is not None:
-                runs.save_stats(stats, self.run / "best_vecnormalize.pkl")
-            runs.save_model(self.model, self.run / "best_model.zip")
+                runs.save_stats(stats, self.run / runs.BEST_STATS_FILE)
+            runs.save_model(self.model, self.run / runs.BEST_MODEL_FILE)
             self.best_mean_reward = mean_reward
             if self.verbose >= 1:
                 print("New best mean reward!")
@@ -212,7 +212,7 @@ class RunEvalCallback(EvalCallback):
             self.evaluations_successes.append(list(self._is_success_buffer))
         runs.EvalHistory(self.evaluations_timesteps, self.evaluations_results,
                               self.evaluations_length,
-                              self.evaluations_successes).save(self.run / "evaluations.npz")
+                              self.evaluations_successes).save(self.run / runs.EVALUATIONS_FILE)
         if self.verbose >= 1:
             print(f"Eval num_timesteps={steps}, episode_reward={mean_reward:.2f} +/- "
                   f"{std_reward:.2f}")

@@ -449,7 +449,7 @@ def evaluate_actor(module: Any, env_id: str, env_kwargs: dict[str, Any], seeds: 
 def checkpoints(run: Path) -> list[tuple[int, Path]]:
     """(steps, folder) of the run's complete RLlib checkpoints, oldest first."""
     found = []
-    for p in (run / "checkpoints").glob("rllib_*_steps"):
+    for p in (run / runs.CHECKPOINTS_DIR).glob("rllib_*_steps"):
         m = CHECKPOINT_RE.match(p.name)
         if m and p.is_dir() and (p / "rllib_checkpoint.json").is_file():
             found.append((int(m.group(1)), p))
@@ -458,7 +458,7 @@ def checkpoints(run: Path) -> list[tuple[int, Path]]:
 
 def _save_checkpoint(algo: Any, run: Path, steps: int) -> Path:
     """``checkpoints/rllib_<steps>_steps/`` (written to a hidden folder, then renamed)."""
-    folder = run / "checkpoints"
+    folder = run / runs.CHECKPOINTS_DIR
     final = folder / f"rllib_{steps}_steps"
     tmp = folder / f".rllib_{steps}_steps.{os.getpid()}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -596,8 +596,9 @@ def _learn(plan: Plan, run: Path, session: RLlibSession, stop: StopOnSigint) -> 
               f"steps per update; run folder {run}", flush=True)
         if plan.resume.path is not None:
             print(f"resuming {run} at step {start} from {plan.resume.path}", flush=True)
-    sessions = len(list((run / "tb").glob("rllib_ppo_*"))) if (run / "tb").is_dir() else 0
-    writer = _Writer(run / "tb" / f"rllib_ppo_{sessions + 1}")
+    logs = run / runs.TENSORBOARD_DIR
+    sessions = len(list(logs.glob("rllib_ppo_*"))) if logs.is_dir() else 0
+    writer = _Writer(logs / f"rllib_ppo_{sessions + 1}")
     eval_seeds = [args.seed + EVAL_SEED_OFFSET + i for i in range(args.eval_episodes)]
     history = plan.history
     steps = start
@@ -670,7 +671,7 @@ def _evaluate(plan: Plan, run: Path, algo: Any, steps: int, seeds: list[int],
     history.results.append(returns)
     history.ep_lengths.append(lengths)
     history.successes.append(successes)
-    history.save(run / "evaluations.npz")
+    history.save(run / runs.EVALUATIONS_FILE)
     writer.evaluation(returns, lengths, successes, steps)
     mean = float(np.mean(returns))
     if mean > best:
@@ -687,7 +688,7 @@ def _evaluate(plan: Plan, run: Path, algo: Any, steps: int, seeds: list[int],
 def _checkpoint(plan: Plan, run: Path, algo: Any, steps: int, final: bool) -> Path:
     """An RLlib checkpoint and its actor; at the end also ``actor.pt``."""
     module = actor_module(algo, plan.args.env, plan.params.env_kwargs, str(run))
-    save_actor(module, run / "checkpoints" / f"actor_{steps}_steps.pt")
+    save_actor(module, run / runs.CHECKPOINTS_DIR / f"actor_{steps}_steps.pt")
     path = _save_checkpoint(algo, run, steps)
     if final:
         save_actor(module, run / ACTOR_FILE)

@@ -306,7 +306,7 @@ def _learn(plan: Plan, run: Path, model: Any, eval_env: Any, stop: StopOnSigint)
         print(f"resuming {run} at step {start} (total {plan.total}) from {origin}"
               + (f" ({plan.history_dropped} later evaluations dropped)"
                  if plan.history_dropped else ""))
-    best = run / "best_model.zip"
+    best = run / runs.BEST_MODEL_FILE
     if plan.run is not None and best.is_file():
         try:
             best_steps = runs.num_timesteps(best)
@@ -331,7 +331,7 @@ def _learn(plan: Plan, run: Path, model: Any, eval_env: Any, stop: StopOnSigint)
         callbacks.append(ProgressLogCallback(
             plan.total, PROGRESS_INTERVAL_S,
             eval_return=lambda: evaluator.last_eval_return))
-    model.tensorboard_log = str(run / "tb")
+    model.tensorboard_log = str(run / runs.TENSORBOARD_DIR)
     try:
         model.learn(remaining, callback=CallbackList(callbacks),
                     reset_num_timesteps=False, tb_log_name=args.algo)
@@ -350,7 +350,7 @@ def _learn(plan: Plan, run: Path, model: Any, eval_env: Any, stop: StopOnSigint)
     if stop.requested:
         print(f"\nCtrl-C came as the run finished: its {model.num_timesteps} steps are "
               "trained and saved", flush=True)
-        raise TrainingInterrupted(run, model.num_timesteps, run / "model.zip")
+        raise TrainingInterrupted(run, model.num_timesteps, run / runs.MODEL_FILE)
     return run
 
 
@@ -367,8 +367,8 @@ def _save_final(model: Any, run: Path) -> Path:
     path = save_checkpoint(model, run)
     stats = model.get_vec_normalize_env()
     if stats is not None:
-        runs.save_stats(stats, run / "vecnormalize.pkl")
-    runs.save_model(model, run / "model.zip")
+        runs.save_stats(stats, run / runs.STATS_FILE)
+    runs.save_model(model, run / runs.MODEL_FILE)
     return path
 
 

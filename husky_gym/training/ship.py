@@ -21,35 +21,35 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from husky_gym.runs import AGENTS_DIR, CHECKPOINT_RE, stats_path_for
+from husky_gym import runs
 
 _NAME = re.compile(r"[a-z0-9][a-z0-9+-]*")
-_COPIED = ("config.yml", "args.yml", "command.txt", "evaluations.npz")
+_COPIED = (runs.CONFIG_FILE, runs.ARGS_FILE, runs.COMMAND_FILE, runs.EVALUATIONS_FILE)
 
 
 def chosen_model(run: Path, checkpoint: Path | None = None) -> tuple[Path, Path | None, str]:
     """(model zip, its statistics or None, which) of a run folder: ``checkpoint``, a zip in the
     run's checkpoints/ folder, or else its best model, or else its final one."""
     if checkpoint is not None:
-        m = CHECKPOINT_RE.search(checkpoint.name)
-        if m is None or checkpoint.resolve().parent != (run / "checkpoints").resolve():
+        m = runs.CHECKPOINT_RE.search(checkpoint.name)
+        if m is None or checkpoint.resolve().parent != (run / runs.CHECKPOINTS_DIR).resolve():
             raise ValueError(f"--model must be a checkpoint of the run, "
                              f"{run / 'checkpoints'}/rl_model_<steps>_steps.zip, got {checkpoint}")
         if not checkpoint.is_file():
             raise ValueError(f"--model {checkpoint}: no such file")
         candidates = [(checkpoint, f"checkpoint at {int(m.group(1)):,} steps")]
     else:
-        candidates = [(run / "best_model.zip", "best"), (run / "model.zip", "final model")]
+        candidates = [(run / runs.BEST_MODEL_FILE, "best"), (run / runs.MODEL_FILE, "final model")]
     for model, which in candidates:
         if model.is_file():
-            stats = stats_path_for(model)  # the name train.py saved it under
+            stats = runs.stats_path_for(model)  # the name train.py saved it under
             return model, (stats if stats.is_file() else None), which
     raise ValueError(f"{run} holds neither best_model.zip nor model.zip")
 
 
 def learning_curve(run: Path, max_steps: int) -> dict[str, np.ndarray]:
     """Evaluation steps, mean return and success rate (episodes that reached the time limit)."""
-    data = np.load(run / "evaluations.npz")
+    data = np.load(run / runs.EVALUATIONS_FILE)
     lengths = np.asarray(data["ep_lengths"])
     return {"steps": np.asarray(data["timesteps"]),
             "return": np.asarray(data["results"]).mean(axis=1),
@@ -59,23 +59,23 @@ def learning_curve(run: Path, max_steps: int) -> dict[str, np.ndarray]:
 def wall_time_s(run: Path) -> float:
     """Training wall time from the run's files: args.yml is written first, the last
     checkpoint or final model last (a resumed run counts its pauses too)."""
-    start = (run / "args.yml").stat().st_mtime
-    ends = [p.stat().st_mtime for p in [run / "model.zip", *run.glob("checkpoints/*.zip")]
-            if p.is_file()]
+    start = (run / runs.ARGS_FILE).stat().st_mtime
+    saved = [run / runs.MODEL_FILE, *(run / runs.CHECKPOINTS_DIR).glob("*.zip")]
+    ends = [p.stat().st_mtime for p in saved if p.is_file()]
     return max(ends, default=start) - start
 
 
-def plot_learning_curves(runs: list[Path], max_steps: int, out: Path, title: str) -> Path:
+def plot_learning_curves(folders: list[Path], max_steps: int, out: Path, title: str) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for run in runs:
+    for run in folders:
         curve = learning_curve(run, max_steps)
-        seed = yaml.safe_load((run / "args.yml").read_text()).get("seed")
-        label = f"seed {seed}" + (" (shipped)" if run == runs[0] else "")
+        seed = yaml.safe_load((run / runs.ARGS_FILE).read_text()).get("seed")
+        label = f"seed {seed}" + (" (shipped)" if run == folders[0] else "")
         ax_r.plot(curve["steps"], curve["return"], marker=".", label=label)
         ax_s.plot(curve["steps"], 100 * curve["success"], marker=".", label=label)
     ax_r.set(xlabel="env steps", ylabel="mean evaluation return", title=title)
@@ -108,12 +108,12 @@ def _overrides(args: dict, total_steps: int | None = None) -> str:
 
 
 def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_steps: int) -> str:
-    args = yaml.safe_load((run / "args.yml").read_text())
-    config = yaml.safe_load((run / "config.yml").read_text())
-    commands = [c for c in (run / "command.txt").read_text().splitlines() if c.strip()]
+    args = yaml.safe_load((run / runs.ARGS_FILE).read_text())
+    config = yaml.safe_load((run / runs.CONFIG_FILE).read_text())
+    commands = [c for c in (run / runs.COMMAND_FILE).read_text().splitlines() if c.strip()]
     curve = learning_curve(run, max_steps)
     best = int(np.argmax(curve["return"]))
-    n_eval = np.load(run / "evaluations.npz")["ep_lengths"].shape[1]
+    n_eval = np.load(run / runs.EVALUATIONS_FILE)["ep_lengths"].shape[1]
     overrides = _overrides(args, int(config["n_timesteps"]))
     if which == "best":
         shipped = (f"the run's best model (highest mean evaluation return, "
@@ -167,22 +167,22 @@ def model_card(name: str, run: Path, which: str, seed_runs: list[Path], max_step
 
 
 def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
-         agents_dir: Path = AGENTS_DIR, checkpoint: Path | None = None) -> Path:
+         agents_dir: Path = runs.AGENTS_DIR, checkpoint: Path | None = None) -> Path:
     if not _NAME.fullmatch(name):
         raise ValueError(f"name must be lower-case letters, digits, '-' or '+', got {name!r}")
     model, stats, which = chosen_model(run, checkpoint)
     for f in _COPIED:
         if not (run / f).is_file():
             raise ValueError(f"{run} has no {f}: is it a run folder of train.py?")
-    if stats is None and yaml.safe_load((run / "config.yml").read_text()).get("normalize"):
+    if stats is None and yaml.safe_load((run / runs.CONFIG_FILE).read_text()).get("normalize"):
         raise ValueError(f"{model} has no VecNormalize statistics beside it "
-                         f"({stats_path_for(model).name}) and the run normalises: the agent "
+                         f"({runs.stats_path_for(model).name}) and the run normalises: the agent "
                          "would see unnormalised observations")
     import gymnasium as gym
 
     import husky_gym  # noqa: F401
 
-    env_id = yaml.safe_load((run / "args.yml").read_text())["env"]
+    env_id = yaml.safe_load((run / runs.ARGS_FILE).read_text())["env"]
     max_steps = int(gym.spec(env_id).max_episode_steps)
     dest = agents_dir / name
     # Built beside it and swapped in whole: an error or Ctrl-C on the way leaves the agent
@@ -193,17 +193,17 @@ def ship(run: Path, name: str, seed_runs: list[Path], append: list[Path],
             shutil.rmtree(leftover)
     part.mkdir(parents=True)
     try:
-        shutil.copy2(model, part / "model.zip")
+        shutil.copy2(model, part / runs.MODEL_FILE)
         if stats is not None:
-            shutil.copy2(stats, part / "vecnormalize.pkl")
+            shutil.copy2(stats, part / runs.STATS_FILE)
         for f in _COPIED:
             shutil.copy2(run / f, part / f)
-        plot_learning_curves([run, *seed_runs], max_steps, part / "learning_curve.png",
+        plot_learning_curves([run, *seed_runs], max_steps, part / runs.LEARNING_CURVE_FILE,
                              f"{name} on {env_id}")
         card = model_card(name, run, which, seed_runs, max_steps)
         for extra in append:
             card += "\n" + extra.read_text().strip() + "\n"
-        (part / "README.md").write_text(card)
+        (part / runs.MODEL_CARD_FILE).write_text(card)
     except BaseException:
         shutil.rmtree(part, ignore_errors=True)
         raise
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
                    help="other seeds of the same recipe, drawn in the learning curve")
     p.add_argument("--append", nargs="*", type=Path, default=[],
                    help="Markdown files appended to the card (evaluation tables)")
-    p.add_argument("--agents-dir", type=Path, default=AGENTS_DIR)
+    p.add_argument("--agents-dir", type=Path, default=runs.AGENTS_DIR)
     p.add_argument("--model", type=Path, default=None,
                    help="a checkpoint of the run (RUN/checkpoints/rl_model_<steps>_steps.zip) to "
                         "ship instead of its best model")

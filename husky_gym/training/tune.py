@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from husky_gym import runs
 from husky_gym.training import hyperparams as hp
 
 # Search spaces: name -> a function of an Optuna trial giving the value.
@@ -98,7 +99,7 @@ class _Objective:
                               eval_episodes=a.eval_episodes, checkpoint_freq=a.timesteps,
                               progress_bar=False, verbose=0, threads=a.threads))
         trial.set_user_attr("run", str(run))
-        returns = np.load(run / "evaluations.npz")["results"].mean(axis=1)
+        returns = np.load(run / runs.EVALUATIONS_FILE)["results"].mean(axis=1)
         for step, value in enumerate(returns):
             trial.report(float(value), step)
             if trial.should_prune():
