@@ -13,9 +13,9 @@ evaluation constants. It supplies:
 - ``session``: a context manager that builds the model and envs for a plan (writing nothing)
   and yields a :class:`Session`, which learns up to the plan's total and saves.
 
-``BACKENDS`` (in the driver) names them: ``sb3`` and ``sbx`` (``husky_gym.training.sb3``,
-stable-baselines3 on torch and SBX on JAX, one API) and ``rllib``
-(``husky_gym.training.rllib``). A new backend subclasses :class:`Backend` and joins that table.
+``BACKENDS`` and ``get_backend`` (in the driver) name them: ``sb3`` and ``sbx``
+(``husky_gym.training.sb3``, stable-baselines3 on torch and SBX on JAX, one API) and ``rllib``
+(``husky_gym.training.rllib``). A new backend subclasses :class:`Backend` and is added to both.
 """
 
 from __future__ import annotations

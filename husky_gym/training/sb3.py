@@ -114,7 +114,7 @@ class SB3Session:
 
 
 def make_envs(env_id: str, vec_env: str, n_envs: int, env_kwargs: dict, seed: int,
-               sim_threads: int = 1):
+              sim_threads: int = 1):
     """``n_envs`` robots of ``env_id`` as an SB3 VecEnv, robot i seeded ``seed + i`` (the same
     episodes whichever ``vec_env``)."""
     from stable_baselines3.common.env_util import make_vec_env
@@ -243,12 +243,12 @@ def _build(plan: Plan) -> tuple[Any, Any, Any]:
     start = plan.start
     seed = session_seed(args.seed, start)
     env = make_envs(args.env, args.vec_env, params.n_envs, params.env_kwargs, seed,
-                     args.sim_threads)
+                    args.sim_threads)
     # The native vector env runs an evaluation's episodes side by side (up to 16 at once).
     eval_robots = min(args.eval_episodes, MAX_EVAL_ROBOTS) if args.vec_env == "native" else 1
     eval_env = make_envs(args.env, args.vec_env, eval_robots,
-                          without_curriculum(params.env_kwargs), seed + EVAL_SEED_OFFSET,
-                          args.sim_threads)
+                         without_curriculum(params.env_kwargs), seed + EVAL_SEED_OFFSET,
+                         args.sim_threads)
     try:
         if params.normalize is not None:
             if plan.resume.path is not None:
