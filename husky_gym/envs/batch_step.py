@@ -20,13 +20,15 @@ from husky_gym.control.protocol import ThrustController
 from husky_gym.control.roll_pid import RollPID, RollPIDGains
 from husky_gym.control.stabilize import Stabilize
 from husky_gym.dynamics.allocation import ThrusterAllocation
-from husky_gym.dynamics.friction import ConeMetricParams
+from husky_gym.dynamics.energy import servo_power_constants
+from husky_gym.dynamics.friction import ConeMetricParams, cone_thresholds
 from husky_gym.envs import task
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement, measure
 from husky_gym.envs.observation import ObservationLayout, observation_groups
 from husky_gym.locomotion.gaits import gait
 from husky_gym.locomotion.pipeline import LegPipeline, capture_offset
+from husky_gym.robot import names
 from husky_gym.robot.model import build_model
 from husky_gym.robot.params import (
     GRAVITY_MPS2,
@@ -156,6 +158,9 @@ class HuskyBatch:
         self.max_thrust = self.robot.thruster.max_thrust_n
         self.controller = base_thrust_controller(cfg, self.robot, self.dt, n)
         self.cone_params = ConeMetricParams()
+        # the measurement's constants, built once (a bundle per step costs a dispatch's worth)
+        self._cone_thresholds = cone_thresholds(self.cone_params)
+        self._servo_constants = servo_power_constants(self.robot.servo, len(names.JOINTS))
         self._idle = np.full((n, 4), cfg.bias_thrust)
         self._bias_wrench = self.allocation.wrench(self._idle)
         # (Fz, Mx, My[, Mz]) of wrench action 1.
@@ -426,7 +431,8 @@ class HuskyBatch:
     def _measure(self) -> Measurement:
         """The measurement of every robot."""
         return measure(self.sim.read(), self.pipeline.phase, self.pipeline.stance, self._mu,
-                       self.max_thrust, self.on_path, self.cone_params, self.robot.servo)
+                       self.max_thrust, self.on_path, self._cone_thresholds,
+                       self._servo_constants)
 
     def _step_noise(self, diverged: np.ndarray) -> np.ndarray | None:
         """(N, obs size) observation noise of a step, drawn for the robots that did not diverge

@@ -15,15 +15,9 @@ import numpy as np
 
 from husky_gym.compiled import kernel
 from husky_gym.control.protocol import BalanceInput
-from husky_gym.dynamics.energy import servo_power_constants, servo_power_rows
-from husky_gym.dynamics.friction import (
-    ConeMetricParams,
-    ConeMetrics,
-    cone_rows,
-    cone_thresholds,
-)
+from husky_gym.dynamics.energy import ServoConstants, servo_power_rows
+from husky_gym.dynamics.friction import ConeMetrics, ConeThresholds, cone_rows
 from husky_gym.dynamics.support import support_lean_rows
-from husky_gym.robot.params import ServoParams
 from husky_gym.sim.batch import SimReading
 
 
@@ -114,12 +108,13 @@ class Measured(NamedTuple):
 
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
-            cone_params: ConeMetricParams, servo: ServoParams) -> Measurement:
+            cones: ConeThresholds, servo: ServoConstants) -> Measurement:
     """The step's ``Measurement`` from the sim's reading and the gait's schedule.
 
     ``mu`` (N,) is each robot's foot friction coefficient; ``on_path`` selects the beam's path
-    pose (the centre line is world y = 0, heading is the trunk's yaw); ``servo`` holds the
-    servos' electrical parameters.
+    pose (the centre line is world y = 0, heading is the trunk's yaw); ``cones`` are the cone
+    metrics' thresholds (``dynamics.friction.cone_thresholds``) and ``servo`` the servos'
+    electrical constants (``dynamics.energy.servo_power_constants``), built once by the caller.
     """
     # The inputs are not checked here: the reading's shapes are fixed, its tangential forces
     # are magnitudes, and the step replaces a diverged robot's row with its last finite one.
@@ -128,9 +123,7 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
                            r.com_position, r.com_velocity, r.foot_positions, stance,
                            r.joint_torques, r.joint_velocities, r.thrust, r.trunk_position,
                            r.trunk_rpy)
-    out = measured_rows(inputs, cone_thresholds(cone_params),
-                        servo_power_constants(servo, r.joint_torques.shape[1]),
-                        float(max_thrust_n), on_path)
+    out = measured_rows(inputs, cones, servo, float(max_thrust_n), on_path)
     return Measurement(sim=reading,
                        cone=ConeMetrics(out.in_contact, out.utilisation, out.slip, out.cost,
                                         out.violation),

@@ -179,3 +179,39 @@ def test_algorithms_a_backend_does_not_train_are_errors(argv: list[str], message
     result = subprocess.run([sys.executable, str(ROOT / "train.py"), *argv],
                             capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 1 and message in result.stderr, result.stderr
+
+
+def test_ctrl_c_of_an_sbx_run_saves_and_the_resume_finishes_it(tqc_run: Path, tmp_path: Path,
+                                                               monkeypatch, capsys) -> None:
+    """SIGINT while SBX trains: the driver stops at the next rollout boundary, saves that
+    state and raises TrainingInterrupted; a resume continues from it to the total."""
+    import os
+    import shutil
+    import signal
+
+    from husky_gym import runs
+    from husky_gym.training.callbacks import EnvSignalsCallback
+    from husky_gym.training.driver import TrainingInterrupted
+
+    run = tmp_path / "sbx-tqc" / tqc_run.name
+    shutil.copytree(tqc_run, run)
+    start = runs.num_timesteps(run / "model.zip")
+    real, sent = EnvSignalsCallback._on_step, []
+
+    def on_step(self) -> bool:
+        if not sent and self.model.num_timesteps >= start + 50:
+            sent.append(self.model.num_timesteps)
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self)
+
+    monkeypatch.setattr(EnvSignalsCallback, "_on_step", on_step)
+    total = start + 400
+    with pytest.raises(TrainingInterrupted) as stopped:
+        train(TrainArgs(resume=str(run), timesteps=total, progress_bar=False, verbose=0))
+    assert sent and sent[0] <= stopped.value.num_timesteps < total
+    assert stopped.value.saved is not None and stopped.value.saved.is_file()
+    assert runs.num_timesteps(run / "model.zip") == stopped.value.num_timesteps
+    assert f"Continue with: train.py --resume {run}" in capsys.readouterr().out
+    monkeypatch.setattr(EnvSignalsCallback, "_on_step", real)
+    train(TrainArgs(resume=str(run), progress_bar=False, verbose=0))
+    assert runs.num_timesteps(run / "model.zip") >= total
