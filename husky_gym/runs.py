@@ -2,7 +2,7 @@
 
 A run folder is what a training run writes and what every other part reads: evaluation,
 policies (``policies.make`` of a run folder or a shipped agent), shipping, export and resuming.
-Each name of the layout is defined here once, and the files are read and written here only::
+Each name of the layout is defined here once and every module takes it from here::
 
     <run>/args.yml              the run's arguments (env id, algo, backend, steps, seed, ...)
     <run>/config.yml            its hyperparameters and env kwargs
@@ -14,6 +14,11 @@ Each name of the layout is defined here once, and the files are read and written
                                 successes)
     <run>/tb/                   TensorBoard logs
     <run>/README.md, learning_curve.png   a shipped agent's model card
+
+An RLlib run (``training.rllib``, which names these files) holds RLlib checkpoint folders
+``checkpoints/rllib_<steps>_steps/`` with ``checkpoints/actor_<steps>_steps.pt`` beside each,
+and the exported actors ``actor.pt`` (final) and ``best_actor.pt`` instead of the model zips
+(``policies.exported`` evaluates them).
 
 A shipped agent is a run folder inside the package (``husky_gym/agents/<name>/``, holding
 ``model.zip``); :func:`resolve` turns its name into that folder wherever a run folder is
