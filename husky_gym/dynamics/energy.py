@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from husky_gym.compiled import kernel, maximum
+from husky_gym.locomotion.records import record
 from husky_gym.robot.params import GRAVITY_MPS2, ServoParams, ThrusterParams
 
 
@@ -42,7 +43,7 @@ def servo_power(torque_nm: np.ndarray, velocity_rad_s: np.ndarray,
                              np.asarray(velocity_rad_s, dtype=np.float64).reshape(-1, joints),
                              constants)
     power = power.reshape(torque.shape[:-1])
-    return power, power / constants.supply_v
+    return power, power / constants[0]["supply_v"]
 
 
 class ServoConstants(NamedTuple):
@@ -54,19 +55,22 @@ class ServoConstants(NamedTuple):
     supply_v: float  # supply voltage, V
 
 
-def servo_power_constants(servo: ServoParams, joints: int) -> ServoConstants:
-    """The ``ServoConstants`` of ``joints`` servos with parameters ``servo``."""
-    return ServoConstants(float(servo.torque_constant_nm_per_a),
-                          float(servo.winding_resistance_ohm),
-                          float(servo.supply_voltage_v * servo.idle_current_a * joints),
-                          float(servo.supply_voltage_v))
+def servo_power_constants(servo: ServoParams, joints: int) -> np.ndarray:
+    """The ``ServoConstants`` of ``joints`` servos with parameters ``servo``, as the record
+    ``servo_power_rows`` takes (``locomotion.records``)."""
+    return record(ServoConstants(float(servo.torque_constant_nm_per_a),
+                                 float(servo.winding_resistance_ohm),
+                                 float(servo.supply_voltage_v * servo.idle_current_a * joints),
+                                 float(servo.supply_voltage_v)))
 
 
 @kernel
-def servo_power_rows(torque, velocity, c):  # pragma: no cover - compiled
-    """Each row's power of trusted (rows, joints) float arrays and ``ServoConstants`` c,
-    unchecked: the idle draw, then each servo's copper loss plus the mechanical power it
-    delivers (none recovered), added in column order."""
+def servo_power_rows(torque, velocity, constants):  # pragma: no cover - compiled
+    """Each row's power of trusted (rows, joints) float arrays and the ``ServoConstants``
+    record ``constants`` (``servo_power_constants``), unchecked: the idle draw, then each
+    servo's copper loss plus the mechanical power it delivers (none recovered), added in column
+    order."""
+    c = constants[0]
     rows, joints = torque.shape
     power = np.empty(rows)
     for i in range(rows):

@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from husky_gym.compiled import clip, kernel, minimum
+from husky_gym.locomotion.records import record
 
 
 def _finite_array(parameter: str, value: object) -> np.ndarray:
@@ -279,17 +280,21 @@ class ConeThresholds(NamedTuple):
     violation_slip: float
 
 
-def cone_thresholds(params: ConeMetricParams) -> ConeThresholds:
-    """The ``ConeThresholds`` of ``params``."""
-    return ConeThresholds(float(params.min_normal_n), float(params.utilisation_margin),
-                          float(params.slip_speed_ref_mps), float(params.violation_utilisation),
-                          float(params.violation_slip_mps))
+def cone_thresholds(params: ConeMetricParams) -> np.ndarray:
+    """The ``ConeThresholds`` of ``params``, as the record ``cone_rows`` takes
+    (``locomotion.records``)."""
+    return record(ConeThresholds(float(params.min_normal_n), float(params.utilisation_margin),
+                                 float(params.slip_speed_ref_mps),
+                                 float(params.violation_utilisation),
+                                 float(params.violation_slip_mps)))
 
 
 @kernel
-def cone_rows(normal, tangential, velocity, mu, t):  # pragma: no cover - compiled
+def cone_rows(normal, tangential, velocity, mu, thresholds):  # pragma: no cover - compiled
     """The metrics of trusted (rows, feet) arrays, unchecked, foot by foot (the formulas of
-    ``cone_metrics``); ``mu`` as ``_mu_rows`` makes it, ``t`` the ``ConeThresholds``."""
+    ``cone_metrics``); ``mu`` as ``_mu_rows`` makes it, ``thresholds`` the ``ConeThresholds``
+    record (``cone_thresholds``)."""
+    t = thresholds[0]
     min_normal, margin, slip_ref = t.min_normal, t.margin, t.slip_ref
     violation_u, violation_slip = t.violation_u, t.violation_slip
     rows, feet = normal.shape

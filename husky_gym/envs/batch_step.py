@@ -173,10 +173,10 @@ class HuskyBatch:
         self._support_z = self.scene.support_height_m
         self._stand_z = self.scene.support_height_m + self.robot.stance_height_m
         self.failure_limits = task.FailureLimits.of(
-            cfg, self._support_z, self._stand_z + cfg.max_trunk_rise, self.on_path)
-        """Where a robot's state fails (``task.failure_codes``)."""
-        self.reward_weights = task.RewardWeights.of(cfg)
-        """The reward's scales (``task.reward_terms``)."""
+            cfg, self._support_z, self._stand_z + cfg.max_trunk_rise, self.on_path).record()
+        """Where a robot's state fails (``task.failure_codes``): a ``FailureLimits`` record."""
+        self.reward_weights = task.RewardWeights.of(cfg).record()
+        """The reward's scales (``task.reward_terms``): a ``RewardWeights`` record."""
         self.layout = ObservationLayout(observation_groups(cfg.action_size, self.on_path,
                                                            cfg.has_speed_command))
         self.state = StepState.zeros(n, cfg.action_size, cfg.action_latency, cfg.gait_rate)

@@ -15,8 +15,8 @@ import numpy as np
 
 from husky_gym.compiled import kernel
 from husky_gym.control.protocol import BalanceInput
-from husky_gym.dynamics.energy import ServoConstants, servo_power_rows
-from husky_gym.dynamics.friction import ConeMetrics, ConeThresholds, cone_rows
+from husky_gym.dynamics.energy import servo_power_rows
+from husky_gym.dynamics.friction import ConeMetrics, cone_rows
 from husky_gym.dynamics.support import support_lean_rows
 from husky_gym.sim.batch import SimReading
 
@@ -108,13 +108,14 @@ class Measured(NamedTuple):
 
 def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
             mu: np.ndarray, max_thrust_n: float, on_path: bool,
-            cones: ConeThresholds, servo: ServoConstants) -> Measurement:
+            cones: np.ndarray, servo: np.ndarray) -> Measurement:
     """The step's ``Measurement`` from the sim's reading and the gait's schedule.
 
     ``mu`` (N,) is each robot's foot friction coefficient; ``on_path`` selects the beam's path
     pose (the centre line is world y = 0, heading is the trunk's yaw); ``cones`` are the cone
-    metrics' thresholds (``dynamics.friction.cone_thresholds``) and ``servo`` the servos'
-    electrical constants (``dynamics.energy.servo_power_constants``), built once by the caller.
+    metrics' thresholds (the ``ConeThresholds`` record of ``dynamics.friction.cone_thresholds``)
+    and ``servo`` the servos' electrical constants (the ``ServoConstants`` record of
+    ``dynamics.energy.servo_power_constants``), built once by the caller.
     """
     # The inputs are not checked here: the reading's shapes are fixed, its tangential forces
     # are magnitudes, and the step replaces a diverged robot's row with its last finite one.
@@ -136,21 +137,22 @@ def measure(reading: SimReading, gait_phase: np.ndarray, stance: np.ndarray,
 @kernel
 def measured_rows(x, cone, servo, max_thrust, on_path):  # pragma: no cover - compiled
     """What ``measure`` derives from a trusted ``MeasuredInput`` x, unchecked, in one compiled
-    call: the cone metrics (``cone_rows`` with the ``ConeThresholds``), the support lean and its
-    rate (``support_lean_rows``), the servos' power and current (``servo_power_rows`` with the
-    ``ServoConstants``), the path pose and the thrust fractions; a ``Measured``."""
+    call: the cone metrics (``cone_rows`` with the ``ConeThresholds`` record), the support lean
+    and its rate (``support_lean_rows``), the servos' power and current (``servo_power_rows``
+    with the ``ServoConstants`` record), the path pose and the thrust fractions; a ``Measured``."""
     n = x.foot_normal.shape[0]
     in_contact, utilisation, slip, cost, violation = cone_rows(
         x.foot_normal, x.foot_tangential, x.foot_velocities, x.mu, cone)
     lean, lean_rate = support_lean_rows(x.com_position, x.com_velocity, x.foot_positions,
                                         x.foot_velocities, x.stance)
     power = servo_power_rows(x.joint_torques, x.joint_velocities, servo)
+    supply_v = servo[0].supply_v
     current = np.empty(n)
     path = np.zeros((n, 2))
     thrust = x.thrust
     fraction = np.empty(thrust.shape)
     for i in range(n):
-        current[i] = power[i] / servo.supply_v
+        current[i] = power[i] / supply_v
         if on_path:
             path[i, 0] = x.trunk_position[i, 1]
             path[i, 1] = x.trunk_rpy[i, 2]

@@ -39,9 +39,10 @@ def _row_sum(a: np.ndarray) -> np.ndarray:
 
 
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
-                 previous_action: np.ndarray, w: RewardWeights,
+                 previous_action: np.ndarray, weights: np.ndarray,
                  speed_command: np.ndarray) -> dict[str, np.ndarray]:
     """``task.reward_terms``: each term scaled, costs negative, in REWARD_TERMS order."""
+    w = RewardWeights(*weights[0].item())
     n = len(x_velocity)
     error = (x_velocity - speed_command) / w.tracking_sigma
     terms = {"forward": w.forward * x_velocity,
@@ -64,10 +65,11 @@ def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
     return total
 
 
-def failure_codes(m: Measurement, limits: FailureLimits) -> np.ndarray:
+def failure_codes(m: Measurement, record: np.ndarray) -> np.ndarray:
     """``task.failure_codes``: per robot the code (1 + index in FAILURES) of the first check
     that fails, in FAILURES order (physics_diverged is the step's, not a state's: never here);
     0 for none."""
+    limits = FailureLimits(*record[0].item())
     z = m.sim.trunk_position[:, 2]
     checks = {"trunk_low": z < limits.min_z, "trunk_high": z > limits.max_z,
               "trunk_contact": m.sim.trunk_contact,

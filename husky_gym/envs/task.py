@@ -16,6 +16,7 @@ from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement
 from husky_gym.envs.observation import ObservationLayout
+from husky_gym.locomotion import records
 
 FAILURES = ("physics_diverged", "trunk_low", "trunk_high", "trunk_contact", "roll_limit",
             "left_beam")
@@ -117,7 +118,8 @@ def _observation_rows(parts, noise, low, high):  # pragma: no cover - compiled
 
 class RewardWeights(NamedTuple):
     """The reward's scales (``EnvConfig``'s ``*_weight``, ``healthy_reward``,
-    ``tracking_sigma``): what the reward kernel and its reference form read."""
+    ``tracking_sigma``): what the reward kernel (as its ``record``) and its reference form
+    read."""
 
     has_command: bool
     forward: float
@@ -135,12 +137,17 @@ class RewardWeights(NamedTuple):
                    cfg.roll_cost_weight, cfg.cone_cost_weight, cfg.thrust_cost_weight,
                    cfg.action_rate_cost_weight, cfg.tracking_reward_weight, cfg.tracking_sigma)
 
+    def record(self) -> np.ndarray:
+        """These weights as the record ``reward_terms`` takes (``locomotion.records``)."""
+        return records.record(self)
+
 
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
-                 previous_action: np.ndarray, weights: RewardWeights,
+                 previous_action: np.ndarray, weights: np.ndarray,
                  speed_command: np.ndarray) -> dict[str, np.ndarray]:
     """Each reward term, already scaled (costs negative), (N,) arrays keyed by REWARD_TERMS;
-    ``speed_command`` (N,) m/s (unused without a command)."""
+    ``weights`` a ``RewardWeights.record()``, ``speed_command`` (N,) m/s (unused without a
+    command)."""
     rows = _reward_rows(x_velocity, m.sim.trunk_rpy[:, 0], m.cone.cost, m.thrust_fraction,
                         action, previous_action, speed_command, weights)
     return dict(zip(REWARD_TERMS, rows))
@@ -160,11 +167,13 @@ def _row_sum(x, i):  # pragma: no cover - compiled
 
 @kernel
 def _reward_rows(x_velocity, roll, cone_cost, thrust_fraction, action, previous_action,
-                 speed_command, w):  # pragma: no cover - compiled
+                 speed_command, weights):  # pragma: no cover - compiled
     """(len(REWARD_TERMS), N): each term of each robot, in REWARD_TERMS order, with the
-    weights w (a RewardWeights)."""
-    has_command, forward_weight, healthy, roll_weight, cone_weight, thrust_weight, \
-        action_rate_weight, tracking_weight, tracking_sigma = w
+    weights of the record ``weights`` (a ``RewardWeights.record()``)."""
+    w = weights[0]
+    has_command, forward_weight, healthy, roll_weight = w.has_command, w.forward, w.healthy, w.roll
+    cone_weight, thrust_weight, action_rate_weight = w.cone, w.thrust, w.action_rate
+    tracking_weight, tracking_sigma = w.tracking, w.tracking_sigma
     n = x_velocity.shape[0]
     out = np.empty((_TERMS, n))
     for i in range(n):
@@ -225,9 +234,14 @@ class FailureLimits(NamedTuple):
         return cls(support_height_m + cfg.min_trunk_clearance, max_trunk_z_m, cfg.max_roll,
                    on_path, support_height_m - BEAM_DROP_M)
 
+    def record(self) -> np.ndarray:
+        """These limits as the record ``failure_codes`` takes (``locomotion.records``)."""
+        return records.record(self)
 
-def failure_codes(m: Measurement, limits: FailureLimits) -> np.ndarray:
-    """(N,) failure code of each robot's state (0: none), first match in FAILURES order."""
+
+def failure_codes(m: Measurement, limits: np.ndarray) -> np.ndarray:
+    """(N,) failure code of each robot's state (0: none), first match in FAILURES order;
+    ``limits`` a ``FailureLimits.record()``."""
     return _failure_rows(m.sim.trunk_position[:, 2], m.sim.trunk_contact, m.sim.trunk_rpy[:, 0],
                          m.sim.foot_positions[:, :, 2], limits)
 
@@ -239,7 +253,9 @@ _LOW, _HIGH, _CONTACT, _ROLL, _LEFT = (1 + FAILURES.index(name) for name in
 
 @kernel
 def _failure_rows(z, trunk_contact, roll, foot_z, limits):  # pragma: no cover - compiled
-    min_z, max_z, max_roll, on_path, min_foot_z = limits
+    c = limits[0]
+    min_z, max_z, max_roll, on_path, min_foot_z = c.min_z, c.max_z, c.max_roll, c.on_path, \
+        c.min_foot_z
     n = z.shape[0]
     codes = np.zeros(n, np.int64)
     for i in range(n):

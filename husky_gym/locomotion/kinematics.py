@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from husky_gym.compiled import clip, kernel
+from husky_gym.locomotion.records import record
 from husky_gym.robot.names import JOINT_KINDS
 from husky_gym.robot.params import LegParams
 
@@ -174,7 +175,8 @@ def _planar(a: float, b: float, d2: float, c: LegConstants
 
 
 @kernel
-def _planar_rows(a, b, d2, c):  # pragma: no cover - compiled
+def _planar_rows(a, b, d2, constants):  # pragma: no cover - compiled
+    c = constants[0]
     hs, knee = np.empty(a.shape[0]), np.empty(a.shape[0])
     for i in range(a.shape[0]):
         hs[i], knee[i] = _planar(a[i], b[i], d2[i], c)
@@ -183,7 +185,8 @@ def _planar_rows(a, b, d2, c):  # pragma: no cover - compiled
 
 @kernel
 def _inverse_rows(p, c):  # pragma: no cover - compiled
-    """Clipped joints (m, 3) and reachability (m,) of targets p (m, 3), target by target."""
+    """Clipped joints (m, 3) and reachability (m,) of targets p (m, 3), target by target; c
+    the leg's ``LegConstants`` record (one element of ``LegKinematics.record``)."""
     m = p.shape[0]
     hf_mid, lower, upper = c.hf_mid, c.lower, c.upper
     q, ok = np.empty((m, 3)), np.empty(m, np.bool_)
@@ -285,9 +288,11 @@ def _project_rows(p, c):  # pragma: no cover - compiled
 
 
 @kernel
-def _solve_rows(p, c):  # pragma: no cover - compiled
-    """Joints (m, 3) and reachability (m,) of targets p (m, 3) for the leg of constants c:
-    ``_inverse_rows``, and the targets it finds out of reach projected (``_project_rows``)."""
+def _solve_rows(p, constants):  # pragma: no cover - compiled
+    """Joints (m, 3) and reachability (m,) of targets p (m, 3) for the leg of ``constants``
+    (``LegKinematics.record``): ``_inverse_rows``, and the targets it finds out of reach
+    projected (``_project_rows``)."""
+    c = constants[0]
     q, ok = _inverse_rows(p, c)
     bad = np.flatnonzero(~ok)
     if bad.size:
@@ -321,7 +326,9 @@ class LegKinematics:
     joint_upper: FloatArray = field(default_factory=lambda: DEFAULT_JOINT_UPPER.copy())
 
     constants: LegConstants = field(init=False, repr=False)
-    """The derived constants the IK kernels take (see :class:`LegConstants`)."""
+    """The derived constants the IK kernels read (see :class:`LegConstants`)."""
+    record: np.ndarray = field(init=False, repr=False)
+    """``constants`` as the record the IK kernels take (``locomotion.records``)."""
     # Derived in __post_init__ for forward and jacobian (plain arrays combine fastest).
     _links: FloatArray = field(init=False, repr=False)
     _neg_links: FloatArray = field(init=False, repr=False)
@@ -391,6 +398,7 @@ class LegKinematics:
             hf_half=float(0.5 * (hi[0] - lo[0])), lower=lo, upper=hi,
             arcs=WorkspaceArcs(*(_readonly(row) for row in table)))
         object.__setattr__(self, "constants", constants)
+        object.__setattr__(self, "record", record(constants))
         object.__setattr__(self, "_links", _readonly([l1, l2]))
         object.__setattr__(self, "_neg_links", _readonly([-l1, -l2]))
 
@@ -516,7 +524,7 @@ class LegKinematics:
         the in-domain part of that knee.
         """
         a, b, d2 = np.broadcast_arrays(a, b, d2)
-        hs, knee = _planar_rows(a.ravel(), b.ravel(), d2.ravel(), self.constants)
+        hs, knee = _planar_rows(a.ravel(), b.ravel(), d2.ravel(), self.record)
         return hs.reshape(a.shape), knee.reshape(a.shape)
 
     def inverse(self, p: ArrayLike) -> tuple[FloatArray, BoolArray]:
@@ -559,7 +567,7 @@ class LegKinematics:
     def inverse_trusted(self, pa: FloatArray) -> tuple[FloatArray, BoolArray]:
         """``inverse`` of trusted targets, unchecked: finite float, (..., 3), no coordinate
         beyond 1e100 m (``inverse`` checks and scales)."""
-        q, ok = _solve_rows(pa.reshape(-1, 3), self.constants)
+        q, ok = _solve_rows(pa.reshape(-1, 3), self.record)
         return q.reshape(pa.shape), ok.reshape(pa.shape[:-1])
 
     def neutral(self, height: ArrayLike) -> FloatArray:

@@ -235,7 +235,10 @@ class RateLimiter:
         self._lower, self._upper = _range_arrays(lower, upper)
         self._prev: FloatArray | None = None
         self._bounds: JointBounds | None = None
-        self._flat: JointBounds | None = None  # the same arrays raveled, for the kernel
+        # The same arrays raveled and stacked (3, values), for the kernel: one array argument
+        # is typed in C, a NamedTuple in Python on every call. Its length follows the batch,
+        # so a record (whose dtype would differ per N) does not fit.
+        self._flat: FloatArray | None = None
         if q0 is not None:
             self.reset(q0)
 
@@ -318,7 +321,8 @@ class RateLimiter:
         for array in bounds:
             array.flags.writeable = False
         self._bounds = bounds
-        self._flat = JointBounds(*(a.ravel() for a in bounds))
+        self._flat = np.stack([a.ravel() for a in bounds])
+        self._flat.flags.writeable = False
         self._prev = np.minimum(np.maximum(start, bounds.lower), bounds.upper)
         return self._prev.copy()
 
@@ -362,9 +366,9 @@ class RateLimiter:
 
 @kernel
 def _limit_values(target, prev, bounds):  # pragma: no cover - compiled
-    """Each value moved at most ``bounds.step`` from ``prev`` towards ``target``, then
-    saturated to [bounds.lower, bounds.upper]."""
-    step, lower, upper = bounds.step, bounds.lower, bounds.upper
+    """Each value moved at most ``step`` from ``prev`` towards ``target``, then saturated to
+    [lower, upper]: ``bounds`` (3, values) is the ``JointBounds`` raveled, row by row."""
+    step, lower, upper = bounds[0], bounds[1], bounds[2]
     cmd = np.empty(target.shape[0])
     for i in range(target.shape[0]):
         c = clip(target[i], prev[i] - step[i], prev[i] + step[i])

@@ -20,6 +20,7 @@ from husky_gym.compiled import clip, kernel
 from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
+from husky_gym.locomotion.records import record
 from husky_gym.locomotion.scheduler import GaitScheduler, GaitTiming
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams
 
@@ -86,9 +87,10 @@ class PlacementConstants(NamedTuple):
 
 @kernel
 def _placement_rows(heading, heading_rad, stance, was_stance, offset, lift_offset, phase, block,
-                    s, lateral, capture, reach, roll, c):  # pragma: no cover - compiled
+                    s, lateral, capture, reach, roll, constants):  # pragma: no cover - compiled
     """``PathPlacement.update`` robot by robot: the new heading filter, lift-off offsets and
     offsets (new arrays). ``capture`` and ``reach`` (with ``roll``) are empty when not used."""
+    c = constants[0]
     smoothing, lift_phase, swing_width, gain = c.smoothing, c.lift_phase, c.swing_width, c.gain
     heading_x, depth, landing_x = c.heading_x, c.depth_m, c.landing_x
     n, legs = offset.shape
@@ -175,6 +177,7 @@ class PathPlacement:
         self.constants = PlacementConstants(
             self._smoothing, np.asarray(self.table.phase, dtype=np.float64),
             1.0 - self.table.duty, self.gain, self._heading_x, self.depth_m, self.landing_x)
+        self.record = record(self.constants)  # what the kernel takes (locomotion.records)
         self.heading = np.zeros(self.n)
         self.heading_set = np.zeros(self.n, dtype=bool)
         self.offset = np.zeros((self.n, 4))
@@ -211,7 +214,7 @@ class PathPlacement:
             self.heading, heading_rad, timing_stance, self.was_stance, self.offset,
             self.lift_offset, timing.phase, timing.block, timing.s, lateral_offset_m,
             none if capture_m is None else capture_m, none if reach_m is None else reach_m,
-            none if roll_rad is None else roll_rad, self.constants)
+            none if roll_rad is None else roll_rad, self.record)
         self.was_stance = timing_stance.copy()
         return self.offset.copy()
 

@@ -55,6 +55,7 @@ from husky_gym.locomotion.gaits import (
     bump_points,
     gait_sequence,
 )
+from husky_gym.locomotion.records import record
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -247,8 +248,10 @@ def _half_step_points(
 
 
 @kernel
-def _locate_rows(t, clock):  # pragma: no cover - compiled
-    """``GaitScheduler.locate`` robot by robot."""
+def _locate_rows(t, clock_record):  # pragma: no cover - compiled
+    """``GaitScheduler.locate`` robot by robot; ``clock_record`` the ``ScheduleClock`` as a
+    record (``locomotion.records``)."""
+    clock = clock_record[0]
     half, period, repeats, k, walk_s = (clock.half_s, clock.period_s, clock.repeats,
                                         clock.blocks, clock.walk_s)
     part_starts, later_block_starts = clock.part_starts, clock.later_block_starts
@@ -282,10 +285,12 @@ def _locate_rows(t, clock):  # pragma: no cover - compiled
 
 
 @kernel
-def _shift_off_line(targets, t, done, line):  # pragma: no cover - compiled
+def _shift_off_line(targets, t, done, line_record):  # pragma: no cover - compiled
     """Add to the targets' y (N, legs, 3) the rest-y shift of the robots whose feet are not all
     on the centre line at t (and not done): ``line.shift`` times the weight 1 - (ramp onto the
-    line) + (ramp off it), each ramp the quintic of ``_line_blend`` (libm's x^3)."""
+    line) + (ramp off it), each ramp the quintic of ``_line_blend`` (libm's x^3); ``line`` the
+    ``CentreLine`` of the record ``line_record``."""
+    line = line_record[0]
     on_line_starts, ramp_start, ramp_length = line.on_line_starts, line.ramp_start, \
         line.ramp_length
     line_shift = line.shift
@@ -538,6 +543,9 @@ class GaitScheduler:
         for array in (*self._clock[5:11], *(() if self._centre_line is None
                                             else self._centre_line)):
             array.flags.writeable = False
+        # What the kernels take (locomotion.records).
+        self._clock_record = record(self._clock)
+        self._line_record = None if self._centre_line is None else record(self._centre_line)
 
     def _first_and_last_swings(self) -> FloatArray:
         """(4, 4) per foot: start and end of its first swing, start and end of its last [s]."""
@@ -685,7 +693,7 @@ class GaitScheduler:
         indexes the coefficient tables, block is -1 in the half steps, phase is in [0, 1) and
         powers (N, width) are s^0 .. s^(width-1). The arithmetic per robot is that of a scalar
         schedule (time within the pass, then within the block)."""
-        return _locate_rows(t, self._clock)
+        return _locate_rows(t, self._clock_record)
 
     @staticmethod
     def _polynomial(table: FloatArray, piece: IntArray, pw: FloatArray) -> FloatArray:
@@ -703,7 +711,7 @@ class GaitScheduler:
         targets = self._polynomial(self._pos, piece, powers)
         done = piece == self._k + 2
         if self._line_shift is not None:
-            _shift_off_line(targets, t, done, self._centre_line)
+            _shift_off_line(targets, t, done, self._line_record)
         stance = self._contact.take(piece, axis=0)
         stance.flags.writeable = False
         return targets, GaitTiming(t.copy(), segment, block, s, phase, stance, done)
