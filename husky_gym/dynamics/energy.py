@@ -13,8 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from husky_gym.compiled import kernel, maximum
-from husky_gym.locomotion.records import record
+from husky_gym.compiled import kernel, maximum, record
 from husky_gym.robot.params import GRAVITY_MPS2, ServoParams, ThrusterParams
 
 
@@ -57,7 +56,7 @@ class ServoConstants(NamedTuple):
 
 def servo_power_constants(servo: ServoParams, joints: int) -> np.ndarray:
     """The ``ServoConstants`` of ``joints`` servos with parameters ``servo``, as the record
-    ``servo_power_rows`` takes (``locomotion.records``)."""
+    ``servo_power_rows`` takes (``compiled.record``)."""
     return record(ServoConstants(float(servo.torque_constant_nm_per_a),
                                  float(servo.winding_resistance_ohm),
                                  float(servo.supply_voltage_v * servo.idle_current_a * joints),

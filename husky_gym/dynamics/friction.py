@@ -24,8 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from husky_gym.compiled import clip, kernel, minimum
-from husky_gym.locomotion.records import record
+from husky_gym.compiled import clip, kernel, minimum, record
 
 
 def _finite_array(parameter: str, value: object) -> np.ndarray:
@@ -282,7 +281,7 @@ class ConeThresholds(NamedTuple):
 
 def cone_thresholds(params: ConeMetricParams) -> np.ndarray:
     """The ``ConeThresholds`` of ``params``, as the record ``cone_rows`` takes
-    (``locomotion.records``)."""
+    (``compiled.record``)."""
     return record(ConeThresholds(float(params.min_normal_n), float(params.utilisation_margin),
                                  float(params.slip_speed_ref_mps),
                                  float(params.violation_utilisation),

@@ -11,12 +11,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from husky_gym import compiled
 from husky_gym.compiled import kernel, maximum, minimum
 from husky_gym.dynamics.friction import ConeMetricParams
 from husky_gym.envs.config import EnvConfig
 from husky_gym.envs.measurement import Measurement
 from husky_gym.envs.observation import ObservationLayout
-from husky_gym.locomotion import records
 
 FAILURES = ("physics_diverged", "trunk_low", "trunk_high", "trunk_contact", "roll_limit",
             "left_beam")
@@ -138,8 +138,8 @@ class RewardWeights(NamedTuple):
                    cfg.action_rate_cost_weight, cfg.tracking_reward_weight, cfg.tracking_sigma)
 
     def record(self) -> np.ndarray:
-        """These weights as the record ``reward_terms`` takes (``locomotion.records``)."""
-        return records.record(self)
+        """These weights as the record ``reward_terms`` takes (``compiled.record``)."""
+        return compiled.record(self)
 
 
 def reward_terms(m: Measurement, x_velocity: np.ndarray, action: np.ndarray,
@@ -235,8 +235,8 @@ class FailureLimits(NamedTuple):
                    on_path, support_height_m - BEAM_DROP_M)
 
     def record(self) -> np.ndarray:
-        """These limits as the record ``failure_codes`` takes (``locomotion.records``)."""
-        return records.record(self)
+        """These limits as the record ``failure_codes`` takes (``compiled.record``)."""
+        return compiled.record(self)
 
 
 def failure_codes(m: Measurement, limits: np.ndarray) -> np.ndarray:

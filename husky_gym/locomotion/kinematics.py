@@ -35,8 +35,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import clip, kernel
-from husky_gym.locomotion.records import record
+from husky_gym.compiled import clip, kernel, record
 from husky_gym.robot.names import JOINT_KINDS
 from husky_gym.robot.params import LegParams
 
@@ -328,7 +327,7 @@ class LegKinematics:
     constants: LegConstants = field(init=False, repr=False)
     """The derived constants the IK kernels read (see :class:`LegConstants`)."""
     record: np.ndarray = field(init=False, repr=False)
-    """``constants`` as the record the IK kernels take (``locomotion.records``)."""
+    """``constants`` as the record the IK kernels take (``compiled.record``)."""
     # Derived in __post_init__ for forward and jacobian (plain arrays combine fastest).
     _links: FloatArray = field(init=False, repr=False)
     _neg_links: FloatArray = field(init=False, repr=False)

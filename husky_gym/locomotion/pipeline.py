@@ -16,11 +16,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import clip, kernel
+from husky_gym.compiled import clip, kernel, record
 from husky_gym.locomotion.gaits import GaitTable
 from husky_gym.locomotion.kinematics import LegKinematics
 from husky_gym.locomotion.limits import RateLimiter
-from husky_gym.locomotion.records import record
 from husky_gym.locomotion.scheduler import GaitScheduler, GaitTiming
 from husky_gym.robot.params import GRAVITY_MPS2, RobotParams
 
@@ -177,7 +176,7 @@ class PathPlacement:
         self.constants = PlacementConstants(
             self._smoothing, np.asarray(self.table.phase, dtype=np.float64),
             1.0 - self.table.duty, self.gain, self._heading_x, self.depth_m, self.landing_x)
-        self.record = record(self.constants)  # what the kernel takes (locomotion.records)
+        self.record = record(self.constants)  # what the kernel takes (compiled.record)
         self.heading = np.zeros(self.n)
         self.heading_set = np.zeros(self.n, dtype=bool)
         self.offset = np.zeros((self.n, 4))

@@ -3,7 +3,7 @@
 Each function computes what a compiled kernel of this package computes, from the constant
 bundle the kernel reads (``LegConstants``, ``ScheduleClock`` and ``ScheduleTables``,
 ``CentreLine``, ``PlacementConstants``, ``JointBounds``; the kernels take most of them as their
-``locomotion.records`` record), written as the formula reads rather
+``compiled.record`` record), written as the formula reads rather
 than as a loop over robots; tests/test_kernels.py holds each kernel to its form here on random
 and edge-case inputs. They are not on the step's path.
 """

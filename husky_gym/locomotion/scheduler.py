@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from husky_gym.compiled import clip, kernel, minimum
+from husky_gym.compiled import clip, kernel, minimum, record
 from husky_gym.locomotion import bezier
 from husky_gym.locomotion.gaits import (
     DEFAULT_DEGREE,
@@ -55,7 +55,6 @@ from husky_gym.locomotion.gaits import (
     bump_points,
     gait_sequence,
 )
-from husky_gym.locomotion.records import record
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -250,7 +249,7 @@ def _half_step_points(
 @kernel
 def _locate_rows(t, clock_record):  # pragma: no cover - compiled
     """``GaitScheduler.locate`` robot by robot; ``clock_record`` the ``ScheduleClock`` as a
-    record (``locomotion.records``)."""
+    record (``compiled.record``)."""
     clock = clock_record[0]
     half, period, repeats, k, walk_s = (clock.half_s, clock.period_s, clock.repeats,
                                         clock.blocks, clock.walk_s)
@@ -543,7 +542,7 @@ class GaitScheduler:
         for array in (*self._clock[5:11], *(() if self._centre_line is None
                                             else self._centre_line)):
             array.flags.writeable = False
-        # What the kernels take (locomotion.records).
+        # What the kernels take (compiled.record).
         self._clock_record = record(self._clock)
         self._line_record = None if self._centre_line is None else record(self._centre_line)
 
